@@ -1,0 +1,21 @@
+"""L1: rigid transforms, quaternions, projection and alignment (numpy, float64)."""
+
+from mgslam.geometry.se3 import (
+    exp_se3,
+    invert,
+    log_se3,
+    make_transform,
+    matrix_to_quat_xyzw,
+    quat_xyzw_to_matrix,
+    transform_points,
+)
+
+__all__ = [
+    "exp_se3",
+    "invert",
+    "log_se3",
+    "make_transform",
+    "matrix_to_quat_xyzw",
+    "quat_xyzw_to_matrix",
+    "transform_points",
+]

@@ -1,0 +1,1 @@
+"""L1: reading and writing files: TUM trajectories, images, PLY, checkpoints."""
