@@ -1,5 +1,6 @@
 """L1: rigid transforms, quaternions, projection and alignment (numpy, float64)."""
 
+from mgslam.geometry.alignment import Similarity, umeyama_alignment
 from mgslam.geometry.se3 import (
     exp_se3,
     invert,
@@ -11,6 +12,7 @@ from mgslam.geometry.se3 import (
 )
 
 __all__ = [
+    "Similarity",
     "exp_se3",
     "invert",
     "log_se3",
@@ -18,4 +20,5 @@ __all__ = [
     "matrix_to_quat_xyzw",
     "quat_xyzw_to_matrix",
     "transform_points",
+    "umeyama_alignment",
 ]
