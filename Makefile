@@ -5,8 +5,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 NATIVE_SOURCES := $(shell find csrc -name '*.cc' -o -name '*.h' 2>/dev/null) CMakeLists.txt
-# System packages the native build needs (Debian names).
-SYSTEM_PACKAGES := libeigen3-dev
+# System packages the native build and open3d (libusb) need (Debian names).
+SYSTEM_PACKAGES := libeigen3-dev libusb-1.0-0
 
 .PHONY: setup build demo test test-all bench lint clean
 
