@@ -1,0 +1,142 @@
+"""Configuration of the Gaussian mapping backend (paper §III-B and its hyperparameter table).
+
+Defaults follow the paper's table (n_map = 150, r_d = 8, learning rates, loss weights) and the
+original 3D Gaussian Splatting densification schedule; :data:`MAPPING_PRESETS` holds the faster
+settings this 2-core CPU machine uses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from mgslam.config.base import check, doc_field
+
+_OWNER = "MappingConfig"
+
+
+@dataclass(frozen=True)
+class MappingConfig:
+    """Every knob of :class:`mgslam.mapping.Mapper`; all lengths in metres, image sizes in pixels."""
+
+    # --- resolution and schedule -------------------------------------------------------------
+    resolution_scale: float = doc_field(
+        1.0, "images are resized by this factor before mapping (0.5 = half width and height)"
+    )
+    iters_per_keyframe: int = doc_field(150, "optimisation iterations after each keyframe (paper n_map)")
+    refine_iters: int = doc_field(
+        1500, "iterations of the final refinement over all keyframes when refine() gets no count"
+    )
+    window_recent: int = doc_field(3, "most recent past keyframes in the optimisation window")
+    window_random: int = doc_field(3, "random older keyframes added to the window (against forgetting)")
+    current_fraction: float = doc_field(
+        0.5, "share of a keyframe's iterations that render the new keyframe itself; the rest cycle the window"
+    )
+    # --- insertion ----------------------------------------------------------------------------
+    downsample_ratio: int = doc_field(
+        8, "paper r_d: one Gaussian is inserted per r_d uncovered pixels (uniform random subset)"
+    )
+    insert_alpha_threshold: float = doc_field(
+        0.5, "a pixel whose rendered alpha is below this is uncovered and receives new Gaussians"
+    )
+    insert_depth_margin_rel: float = doc_field(
+        0.1,
+        "a pixel is also uncovered where the observed depth lies this fraction in front of the "
+        "rendered (alpha-normalised) depth",
+    )
+    depth_sigma_rel: float = doc_field(
+        0.01, "depth noise model sigma_D = depth_sigma_rel * D used for the insertion jitter"
+    )
+    depth_jitter: float = doc_field(
+        0.2, "new means are sampled along the ray from N(D, depth_jitter * sigma_D)"
+    )
+    fill_invalid_depth: bool = doc_field(
+        True, "uncovered pixels without depth get Gaussians at N(mean D, invalid_depth_jitter * std D)"
+    )
+    invalid_depth_jitter: float = doc_field(0.5, "paper: 0.5 sigma around the mean depth for invalid pixels")
+    max_depth_m: float = doc_field(0.0, "observed depth beyond this is treated as invalid (0 = no limit)")
+    init_opacity: float = doc_field(0.9, "opacity of new Gaussians, in (0, 1)")
+    init_scale_factor: float = doc_field(
+        0.5, "initial isotropic scale = factor * sqrt(r_d) * pixel footprint (D / f) of the new Gaussian"
+    )
+    # --- learning rates (paper table; positions as 3DGS) -------------------------------------------
+    lr_position_init: float = doc_field(1.6e-4, "initial position learning rate, times the scene extent")
+    lr_position_final: float = doc_field(1.6e-6, "final position learning rate, times the scene extent")
+    lr_position_max_steps: int = doc_field(30000, "mapping iterations of the exponential position-lr decay")
+    lr_color: float = doc_field(2.5e-3, "learning rate of the SH degree-0 colour coefficients (paper l_feat)")
+    lr_semantic: float = doc_field(2.5e-3, "learning rate of the 3-channel semantic feature")
+    lr_opacity: float = doc_field(0.05, "learning rate of the opacity logits (paper l_opacity)")
+    lr_scale: float = doc_field(1e-3, "learning rate of the log-scales (paper l_scale)")
+    lr_rotation: float = doc_field(1e-3, "learning rate of the quaternions (paper l_rotat)")
+    scene_extent_m: float = doc_field(
+        0.0, "scene extent scaling position lr and densification; 0 = estimated from the first keyframe depth"
+    )
+    # --- loss -----------------------------------------------------------------------------------------
+    lambda_depth: float = doc_field(0.1, "paper lambda_D: weight of the L1 depth term (metres)")
+    lambda_semantic: float = doc_field(0.1, "paper lambda_S: weight of the L1 semantic term")
+    lambda_line: float = doc_field(0.25, "paper lambda_l: extra weight of pixels on fused line segments")
+    line_width_px: int = doc_field(3, "thickness of the rasterised line-segment mask at mapping resolution")
+    # --- densification and pruning (3DGS) -------------------------------------------------------------
+    densify_every: int = doc_field(50, "iterations between densify/prune steps (0 = never densify)")
+    densify_grad_threshold: float = doc_field(
+        2e-4, "mean screen-space gradient norm (NDC units, as 3DGS) above which a Gaussian is cloned or split"
+    )
+    percent_dense: float = doc_field(
+        0.01, "Gaussians larger than this fraction of the scene extent are split, smaller ones cloned"
+    )
+    max_gaussians: int = doc_field(2_000_000, "densification stops when the map holds this many Gaussians")
+    prune_opacity: float = doc_field(
+        0.6, "after a keyframe's optimisation, mature Gaussians below this opacity are removed (paper 0.6)"
+    )
+    prune_min_age_iters: int = doc_field(
+        100, "a Gaussian is pruned by opacity only this many iterations after insertion or opacity reset"
+    )
+    prune_max_scale_frac: float = doc_field(
+        0.1, "Gaussians whose largest scale exceeds this fraction of the scene extent are removed"
+    )
+    prune_max_screen_px: float = doc_field(
+        0.0, "Gaussians with a screen radius above this are removed at densification (0 = off)"
+    )
+    opacity_reset_every: int = doc_field(3000, "iterations between opacity resets (0 = never)")
+    opacity_reset_value: float = doc_field(0.01, "opacity is clamped to at most this at a reset")
+    # --- rendering ------------------------------------------------------------------------------------
+    background: tuple[float, float, float] = doc_field((0.0, 0.0, 0.0), "background colour RGB in [0, 1]")
+    backend: str = doc_field("auto", "mgslam.render backend: auto, cpu, torch or gsplat")
+
+    def __post_init__(self) -> None:
+        def need(cond: bool, name: str, message: str) -> None:
+            check(cond, _OWNER, name, f"{message}, got {getattr(self, name)!r}")
+
+        need(0 < self.resolution_scale <= 1, "resolution_scale", "must be in (0, 1]")
+        for name in ("iters_per_keyframe", "refine_iters", "window_recent", "window_random", "densify_every",
+                     "prune_min_age_iters", "opacity_reset_every", "lr_position_max_steps"):
+            need(getattr(self, name) >= 0, name, "must be >= 0")
+        need(self.lr_position_max_steps > 0, "lr_position_max_steps", "must be > 0")
+        need(0 <= self.current_fraction <= 1, "current_fraction", "must be in [0, 1]")
+        need(self.downsample_ratio >= 1, "downsample_ratio", "must be >= 1")
+        need(0 < self.insert_alpha_threshold <= 1, "insert_alpha_threshold", "must be in (0, 1]")
+        for name in ("insert_depth_margin_rel", "depth_sigma_rel", "depth_jitter", "invalid_depth_jitter",
+                     "max_depth_m", "scene_extent_m", "lambda_depth", "lambda_semantic", "lambda_line",
+                     "densify_grad_threshold", "prune_opacity", "prune_max_screen_px"):
+            need(getattr(self, name) >= 0, name, "must be >= 0")
+        need(0 < self.init_opacity < 1, "init_opacity", "must be in (0, 1)")
+        need(0 < self.opacity_reset_value < 1, "opacity_reset_value", "must be in (0, 1)")
+        need(self.init_scale_factor > 0, "init_scale_factor", "must be > 0")
+        for name in ("lr_position_init", "lr_position_final", "lr_color", "lr_semantic", "lr_opacity",
+                     "lr_scale", "lr_rotation"):
+            need(getattr(self, name) >= 0, name, "must be >= 0")
+        need(self.line_width_px >= 1, "line_width_px", "must be >= 1")
+        need(0 < self.percent_dense < 1, "percent_dense", "must be in (0, 1)")
+        need(0 < self.prune_max_scale_frac, "prune_max_scale_frac", "must be > 0")
+        need(self.max_gaussians > 0, "max_gaussians", "must be > 0")
+        need(len(self.background) == 3 and all(0 <= c <= 1 for c in self.background), "background",
+             "must be three values in [0, 1]")
+        need(self.backend in ("auto", "cpu", "torch", "gsplat"), "backend",
+             "must be auto, cpu, torch or gsplat")
+
+
+#: Named presets: ``paper`` is the paper's table; ``cpu`` the 2-core-CPU setting (half resolution,
+#: fewer iterations) that ``benchmarks/mapping.py`` measures.
+MAPPING_PRESETS: dict[str, MappingConfig] = {
+    "paper": MappingConfig(),
+    "cpu": replace(MappingConfig(), resolution_scale=0.5, iters_per_keyframe=60, refine_iters=600),
+}
