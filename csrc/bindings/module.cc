@@ -10,6 +10,7 @@
 namespace nb = nanobind;
 
 void bind_pointcloud(nb::module_& m);
+void bind_optim(nb::module_& m);
 
 static std::map<std::string, std::string> build_info() {
   std::map<std::string, std::string> info;
@@ -31,4 +32,5 @@ NB_MODULE(_core, m) {
   m.def("set_num_threads", [](int n) { omp_set_num_threads(n); }, "Sets the OpenMP thread count.");
   m.def("get_num_threads", []() { return omp_get_max_threads(); });
   bind_pointcloud(m);
+  bind_optim(m);
 }

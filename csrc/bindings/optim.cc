@@ -1,0 +1,249 @@
+// Bindings of csrc/optim: pose optimisation, local bundle adjustment, block linearisation.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "optim/problem.h"
+
+namespace nb = nanobind;
+using namespace mgslam::optim;
+
+namespace {
+
+template <int D>
+using CArr = nb::ndarray<const double, nb::ndim<D>, nb::c_contig, nb::device::cpu>;
+template <int D>
+using Arr = nb::ndarray<double, nb::ndim<D>, nb::c_contig, nb::device::cpu>;
+using Flags = nb::ndarray<uint8_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using CFlags = nb::ndarray<const uint8_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using Index = nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+
+void require(bool ok, const char* what) {
+  if (!ok) throw nb::value_error(what);
+}
+
+void read_pose(const double* m, Mat3& R, Vec3& t) {
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) R(r, c) = m[4 * r + c];
+    t(r) = m[4 * r + 3];
+  }
+}
+
+void write_pose(const Mat3& R, const Vec3& t, double* m) {
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) m[4 * r + c] = R(r, c);
+    m[4 * r + 3] = t(r);
+  }
+  m[12] = m[13] = m[14] = 0.0;
+  m[15] = 1.0;
+}
+
+bool row_finite(const double* p, int n) {
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(p[i])) return false;
+  return true;
+}
+
+nb::dict stats_dict(const OptimStats& st) {
+  nb::dict d;
+  d["iterations"] = st.iterations;
+  d["initial_cost"] = st.initial_cost;
+  d["final_cost"] = st.final_cost;
+  d["n_inliers"] = st.n_inliers;
+  d["n_outliers"] = st.n_outliers;
+  return d;
+}
+
+// Appends the blocks of the line observations: a 2D block where the 2D row is finite, a 3D block
+// where the 3D row is finite. lm_of_line(i) gives the landmark index of endpoint P (Q = P + 1).
+template <typename LmOf, typename CamOf>
+void add_line_blocks(std::vector<Block>& blocks, int64_t n, const double* obs2d, const double* info2d,
+                     const double* obs3d, const double* info3d, int owner0, LmOf lm_of, CamOf cam_of) {
+  for (int64_t i = 0; i < n; ++i) {
+    const int lm = lm_of(i);
+    const int cam = cam_of(i);
+    if (row_finite(obs2d + 3 * i, 3) && info2d[i] > 0.0)
+      blocks.push_back(Block{BlockKind::kLine2D, cam, lm, lm + 1, obs2d + 3 * i, info2d[i],
+                             static_cast<int32_t>(owner0 + i)});
+    if (row_finite(obs3d + 6 * i, 6) && info3d[i] > 0.0)
+      blocks.push_back(Block{BlockKind::kLine3D, cam, lm, lm + 1, obs3d + 6 * i, info3d[i],
+                             static_cast<int32_t>(owner0 + i)});
+  }
+}
+
+}  // namespace
+
+void bind_optim(nb::module_& m) {
+  nb::class_<Settings>(m, "OptimSettings", "Settings of pose optimisation and local BA (see csrc/optim/problem.h).")
+      .def(nb::init<>())
+      .def_prop_rw(
+          "fx", [](const Settings& s) { return s.k.fx; }, [](Settings& s, double v) { s.k.fx = v; })
+      .def_prop_rw(
+          "fy", [](const Settings& s) { return s.k.fy; }, [](Settings& s, double v) { s.k.fy = v; })
+      .def_prop_rw(
+          "cx", [](const Settings& s) { return s.k.cx; }, [](Settings& s, double v) { s.k.cx = v; })
+      .def_prop_rw(
+          "cy", [](const Settings& s) { return s.k.cy; }, [](Settings& s, double v) { s.k.cy = v; })
+      .def_prop_rw(
+          "bf", [](const Settings& s) { return s.k.bf; }, [](Settings& s, double v) { s.k.bf = v; })
+      .def_rw("beta", &Settings::beta)
+      .def_rw("chi2_mono", &Settings::chi2_mono)
+      .def_rw("chi2_stereo", &Settings::chi2_stereo)
+      .def_rw("chi2_line", &Settings::chi2_line)
+      .def_rw("min_depth_m", &Settings::min_depth_m)
+      .def_rw("rounds", &Settings::rounds)
+      .def_rw("iterations", &Settings::iterations)
+      .def_rw("robust_rounds", &Settings::robust_rounds)
+      .def_rw("num_threads", &Settings::num_threads);
+
+  m.def(
+      "optimize_pose",
+      [](const Settings& s, Arr<2> cam_from_world, CArr<2> points_in_world, CArr<2> point_obs, CArr<1> point_info,
+         Flags point_inlier, CArr<2> lines_in_world, CArr<2> line_obs_2d, CArr<1> line_info_2d, CArr<2> line_obs_3d,
+         CArr<1> line_info_3d, Flags line_inlier) {
+        const int64_t n = points_in_world.shape(0), l = lines_in_world.shape(0);
+        require(cam_from_world.shape(0) == 4 && cam_from_world.shape(1) == 4, "optimize_pose: cam_from_world must be 4x4");
+        require(points_in_world.shape(1) == 3 && point_obs.shape(0) == n && point_obs.shape(1) == 3 &&
+                    point_info.shape(0) == n && point_inlier.shape(0) == n,
+                "optimize_pose: point arrays must be N x 3, N x 3 (u, v, u_r), N, N");
+        require(lines_in_world.shape(1) == 6 && line_obs_2d.shape(0) == l && line_obs_2d.shape(1) == 3 &&
+                    line_info_2d.shape(0) == l && line_obs_3d.shape(0) == l && line_obs_3d.shape(1) == 6 &&
+                    line_info_3d.shape(0) == l && line_inlier.shape(0) == l,
+                "optimize_pose: line arrays must be M x 6, M x 3, M, M x 6, M, M");
+        nb::gil_scoped_release release;
+        std::vector<Vec3> lms(n + 2 * l);
+        for (int64_t i = 0; i < n; ++i) lms[i] = Vec3(points_in_world.data() + 3 * i);
+        for (int64_t i = 0; i < 2 * l; ++i) lms[n + i] = Vec3(lines_in_world.data() + 3 * i);
+        std::vector<Block> blocks;
+        blocks.reserve(n + 2 * l);
+        for (int64_t i = 0; i < n; ++i)
+          if (point_info(i) > 0.0)
+            blocks.push_back(Block{BlockKind::kPoint, 0, static_cast<int32_t>(i), static_cast<int32_t>(i),
+                                   point_obs.data() + 3 * i, point_info(i), static_cast<int32_t>(i)});
+        add_line_blocks(
+            blocks, l, line_obs_2d.data(), line_info_2d.data(), line_obs_3d.data(), line_info_3d.data(),
+            static_cast<int>(n), [n](int64_t i) { return static_cast<int>(n + 2 * i); }, [](int64_t) { return 0; });
+        std::vector<uint8_t> owners(n + l);
+        for (int64_t i = 0; i < n; ++i) owners[i] = point_inlier(i);
+        for (int64_t i = 0; i < l; ++i) owners[n + i] = line_inlier(i);
+        Mat3 R;
+        Vec3 t;
+        read_pose(cam_from_world.data(), R, t);
+        const OptimStats st = optimize_pose(s, blocks, lms.data(), R, t, static_cast<int>(n + l), owners.data());
+        write_pose(R, t, cam_from_world.data());
+        for (int64_t i = 0; i < n; ++i) point_inlier(i) = owners[i];
+        for (int64_t i = 0; i < l; ++i) line_inlier(i) = owners[n + i];
+        nb::gil_scoped_acquire acquire;
+        return stats_dict(st);
+      },
+      nb::arg("settings"), nb::arg("cam_from_world"), nb::arg("points_in_world"), nb::arg("point_obs"),
+      nb::arg("point_info"), nb::arg("point_inlier"), nb::arg("lines_in_world"), nb::arg("line_obs_2d"),
+      nb::arg("line_info_2d"), nb::arg("line_obs_3d"), nb::arg("line_info_3d"), nb::arg("line_inlier"),
+      "Pose-only LM (float64 arrays; see mgslam.ops.optim.optimize_pose). Writes cam_from_world and the "
+      "inlier flags in place; returns a dict of statistics.");
+
+  m.def(
+      "local_bundle_adjustment",
+      [](const Settings& s, nb::ndarray<double, nb::ndim<3>, nb::c_contig, nb::device::cpu> cams_from_world,
+         CFlags fixed, Arr<2> points_in_world, Arr<2> lines_in_world, Index point_obs_index, CArr<2> point_obs,
+         CArr<1> point_info, Flags point_inlier, Index line_obs_index, CArr<2> line_obs_2d, CArr<1> line_info_2d,
+         CArr<2> line_obs_3d, CArr<1> line_info_3d, Flags line_inlier) {
+        const int64_t k = cams_from_world.shape(0), n = points_in_world.shape(0), l = lines_in_world.shape(0);
+        const int64_t po = point_obs_index.shape(0), lo = line_obs_index.shape(0);
+        require(cams_from_world.shape(1) == 4 && cams_from_world.shape(2) == 4 && fixed.shape(0) == k,
+                "local_bundle_adjustment: poses must be K x 4 x 4 with K fixed flags");
+        require(points_in_world.shape(1) == 3 && lines_in_world.shape(1) == 6,
+                "local_bundle_adjustment: points N x 3, lines L x 6");
+        require(point_obs_index.shape(1) == 2 && point_obs.shape(0) == po && point_obs.shape(1) == 3 &&
+                    point_info.shape(0) == po && point_inlier.shape(0) == po,
+                "local_bundle_adjustment: point observations P x 2 (cam, point), P x 3, P, P");
+        require(line_obs_index.shape(1) == 2 && line_obs_2d.shape(0) == lo && line_obs_2d.shape(1) == 3 &&
+                    line_info_2d.shape(0) == lo && line_obs_3d.shape(0) == lo && line_obs_3d.shape(1) == 6 &&
+                    line_info_3d.shape(0) == lo && line_inlier.shape(0) == lo,
+                "local_bundle_adjustment: line observations Q x 2 (cam, line), Q x 3, Q, Q x 6, Q, Q");
+        const int32_t* pidx = point_obs_index.data();
+        const int32_t* lidx = line_obs_index.data();
+        for (int64_t i = 0; i < po; ++i)
+          require(pidx[2 * i] >= 0 && pidx[2 * i] < k && pidx[2 * i + 1] >= 0 && pidx[2 * i + 1] < n,
+                  "local_bundle_adjustment: a point observation indexes a missing pose or point");
+        for (int64_t i = 0; i < lo; ++i)
+          require(lidx[2 * i] >= 0 && lidx[2 * i] < k && lidx[2 * i + 1] >= 0 && lidx[2 * i + 1] < l,
+                  "local_bundle_adjustment: a line observation indexes a missing pose or line");
+        nb::gil_scoped_release release;
+        std::vector<Vec3> lms(n + 2 * l);
+        for (int64_t i = 0; i < n; ++i) lms[i] = Vec3(points_in_world.data() + 3 * i);
+        for (int64_t i = 0; i < 2 * l; ++i) lms[n + i] = Vec3(lines_in_world.data() + 3 * i);
+        std::vector<Block> blocks;
+        blocks.reserve(po + 2 * lo);
+        for (int64_t i = 0; i < po; ++i)
+          if (point_info(i) > 0.0)
+            blocks.push_back(Block{BlockKind::kPoint, pidx[2 * i], pidx[2 * i + 1], pidx[2 * i + 1],
+                                   point_obs.data() + 3 * i, point_info(i), static_cast<int32_t>(i)});
+        add_line_blocks(
+            blocks, lo, line_obs_2d.data(), line_info_2d.data(), line_obs_3d.data(), line_info_3d.data(),
+            static_cast<int>(po), [&](int64_t i) { return static_cast<int>(n + 2 * lidx[2 * i + 1]); },
+            [&](int64_t i) { return lidx[2 * i]; });
+        std::vector<uint8_t> owners(po + lo);
+        for (int64_t i = 0; i < po; ++i) owners[i] = point_inlier(i);
+        for (int64_t i = 0; i < lo; ++i) owners[po + i] = line_inlier(i);
+        std::vector<Mat3> R(k);
+        std::vector<Vec3> t(k);
+        for (int64_t i = 0; i < k; ++i) read_pose(cams_from_world.data() + 16 * i, R[i], t[i]);
+        const OptimStats st =
+            local_bundle_adjustment(s, blocks, static_cast<int>(k), R.data(), t.data(), fixed.data(),
+                                    static_cast<int>(n + 2 * l), lms.data(), static_cast<int>(po + lo), owners.data());
+        for (int64_t i = 0; i < k; ++i) write_pose(R[i], t[i], cams_from_world.data() + 16 * i);
+        for (int64_t i = 0; i < n; ++i)
+          for (int c = 0; c < 3; ++c) points_in_world.data()[3 * i + c] = lms[i](c);
+        for (int64_t i = 0; i < 2 * l; ++i)
+          for (int c = 0; c < 3; ++c) lines_in_world.data()[3 * i + c] = lms[n + i](c);
+        for (int64_t i = 0; i < po; ++i) point_inlier(i) = owners[i];
+        for (int64_t i = 0; i < lo; ++i) line_inlier(i) = owners[po + i];
+        nb::gil_scoped_acquire acquire;
+        return stats_dict(st);
+      },
+      nb::arg("settings"), nb::arg("cams_from_world"), nb::arg("fixed"), nb::arg("points_in_world"),
+      nb::arg("lines_in_world"), nb::arg("point_obs_index"), nb::arg("point_obs"), nb::arg("point_info"),
+      nb::arg("point_inlier"), nb::arg("line_obs_index"), nb::arg("line_obs_2d"), nb::arg("line_info_2d"),
+      nb::arg("line_obs_3d"), nb::arg("line_info_3d"), nb::arg("line_inlier"),
+      "Local BA (see mgslam.ops.optim.local_bundle_adjustment); updates poses, points, lines and flags in place.");
+
+  m.def(
+      "linearize_block",
+      [](const Settings& s, int kind, CArr<2> cam_from_world, CArr<1> x0_in_world, CArr<1> x1_in_world, CArr<1> obs,
+         double info, bool robust, Arr<1> residual, Arr<2> j_pose, Arr<2> j_landmark) {
+        require(kind >= 0 && kind <= 2, "linearize_block: kind is 0 (point), 1 (line 2D) or 2 (line 3D)");
+        require(obs.shape(0) == (kind == 2 ? 6u : 3u), "linearize_block: obs has 3 (point, line 2D) or 6 values");
+        require(residual.shape(0) == 3 && j_pose.shape(0) == 3 && j_pose.shape(1) == 6 && j_landmark.shape(0) == 3 &&
+                    j_landmark.shape(1) == 3,
+                "linearize_block: outputs are 3, 3 x 6, 3 x 3");
+        Vec3 lms[2] = {Vec3(x0_in_world.data()), Vec3(x1_in_world.data())};
+        const Block b{static_cast<BlockKind>(kind), 0, 0, 1, obs.data(), info, 0};
+        Mat3 R;
+        Vec3 t;
+        read_pose(cam_from_world.data(), R, t);
+        Linearized lin;
+        linearize_block(s, b, R, t, lms, robust, true, lin);
+        for (int r = 0; r < 3; ++r) {
+          residual(r) = lin.ev.e[r];
+          for (int c = 0; c < 6; ++c) j_pose(r, c) = lin.J_pose(r, c);
+          for (int c = 0; c < 3; ++c) j_landmark(r, c) = lin.J_lm(r, c);
+        }
+        nb::dict d;
+        d["dim"] = lin.ev.dim;
+        d["valid"] = lin.ev.valid;
+        d["chi2"] = lin.ev.chi2;
+        d["weight_info"] = lin.w_info;
+        d["cost"] = lin.cost;
+        return d;
+      },
+      nb::arg("settings"), nb::arg("kind"), nb::arg("cam_from_world"), nb::arg("x0_in_world"),
+      nb::arg("x1_in_world"), nb::arg("obs"), nb::arg("info"), nb::arg("robust"), nb::arg("residual"),
+      nb::arg("j_pose"), nb::arg("j_landmark"),
+      "One residual block with its analytic Jacobians (tests): row r of j_landmark is with respect to "
+      "x0 for points and line row 0, x1 for line row 1.");
+}

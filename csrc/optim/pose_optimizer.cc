@@ -1,0 +1,98 @@
+// Pose-only Levenberg-Marquardt with Huber loss and ORB-SLAM-style chi-square rejection rounds.
+#include <Eigen/Cholesky>
+#include <algorithm>
+
+#include "optim/problem.h"
+
+namespace mgslam::optim {
+namespace {
+
+// Robust cost at (R, t) over the active blocks; fills H, g when given.
+double accumulate(const Settings& s, const std::vector<Block>& blocks, const std::vector<uint8_t>& active,
+                  const Vec3* lms, const Mat3& R, const Vec3& t, bool robust, Mat6* H, Vec6* g) {
+  double cost = 0.0;
+  if (H) H->setZero();
+  if (g) g->setZero();
+  Linearized lin;
+  for (size_t i = 0; i < blocks.size(); ++i) {
+    if (!active[i]) continue;
+    linearize_block(s, blocks[i], R, t, lms, robust, H != nullptr, lin);
+    cost += lin.cost;
+    if (!H || lin.w_info == 0.0) continue;
+    for (int r = 0; r < lin.ev.dim; ++r) {
+      const Vec6 j = lin.J_pose.row(r).transpose();
+      H->selfadjointView<Eigen::Lower>().rankUpdate(j, lin.w_info);
+      *g += (lin.w_info * lin.ev.e[r]) * j;
+    }
+  }
+  if (H) *H = H->selfadjointView<Eigen::Lower>();
+  return cost;
+}
+
+}  // namespace
+
+OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, const Vec3* lms, Mat3& R, Vec3& t,
+                         int n_owners, uint8_t* owner_inlier) {
+  OptimStats st;
+  std::vector<uint8_t> candidate(blocks.size()), active(blocks.size());
+  for (size_t i = 0; i < blocks.size(); ++i) candidate[i] = active[i] = owner_inlier[blocks[i].owner] != 0;
+  BlockEval ev;
+  for (int round = 0; round < s.rounds; ++round) {
+    const bool robust = round < s.robust_rounds;
+    Mat6 H, H_new;
+    Vec6 g, g_new;
+    double cost = accumulate(s, blocks, active, lms, R, t, robust, &H, &g);
+    if (round == 0) st.initial_cost = cost;
+    double lambda = 1e-5 * std::max(1.0, H.diagonal().maxCoeff());
+    for (int it = 0; it < s.iterations; ++it) {
+      ++st.iterations;
+      bool accepted = false;
+      Vec6 step = Vec6::Zero();
+      for (int attempt = 0; attempt < 8 && !accepted; ++attempt) {
+        Mat6 A = H;
+        A.diagonal().array() += lambda;
+        step = A.ldlt().solve(-g);
+        Mat3 R_new = R;
+        Vec3 t_new = t;
+        apply_left_twist(step, R_new, t_new);
+        const double cost_new = accumulate(s, blocks, active, lms, R_new, t_new, robust, &H_new, &g_new);
+        if (cost_new <= cost) {
+          accepted = true;
+          R = R_new;
+          t = t_new;
+          H = H_new;
+          g = g_new;
+          cost = cost_new;
+          lambda = std::max(lambda / 3.0, 1e-12);
+        } else {
+          lambda *= 4.0;
+        }
+      }
+      if (!accepted || step.norm() < 1e-10) break;
+    }
+    st.final_cost = cost;
+    // Classify every candidate block at the new pose: outliers may come back, as in ORB-SLAM.
+    int n_active = 0;
+    for (size_t i = 0; i < blocks.size(); ++i) {
+      if (!candidate[i]) continue;
+      eval_block(s, blocks[i], R, t, lms, ev);
+      active[i] = ev.valid && ev.chi2 <= chi2_threshold(s, blocks[i]);
+      n_active += active[i];
+    }
+    if (n_active < 3) break;
+  }
+  std::vector<uint8_t> ok(n_owners, 1), seen(n_owners, 0);
+  for (size_t i = 0; i < blocks.size(); ++i) {
+    if (!candidate[i]) continue;
+    seen[blocks[i].owner] = 1;
+    if (!active[i]) ok[blocks[i].owner] = 0;
+  }
+  for (int o = 0; o < n_owners; ++o) {
+    owner_inlier[o] = seen[o] && ok[o];
+    st.n_inliers += owner_inlier[o];
+    st.n_outliers += seen[o] && !ok[o];
+  }
+  return st;
+}
+
+}  // namespace mgslam::optim

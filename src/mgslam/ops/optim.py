@@ -1,0 +1,369 @@
+"""Pose optimisation and local bundle adjustment with point and line residuals (native core).
+
+Residual blocks (paper §III-A; "predicted minus observed", whitened by one information value
+``1 / sigma^2`` per block, Huber on the block's chi2, rejected when chi2 exceeds its chi-square
+threshold):
+
+- point: ``(u, v) - obs`` in pixels, plus the RGB-D "stereo" coordinate ``u - bf / z - u_r``
+  (ORB-SLAM2) when the observed ``u_r >= 0``; information ``1 / 1.2^(2 octave)``.
+- line 2D: for each projected 3D endpoint, its signed pixel distance to the observed image line
+  ``l = p̄ × q̄`` normalised so that ``l0² + l1² = 1`` (2 rows).
+- line 3D: for each endpoint ``x`` (camera frame), ``|(x - a) × (x - b)| / |a - b| + beta |x - own|``
+  with ``a, b`` the observed segment's back-projected endpoints and ``own`` the one matching ``x``
+  (the paper's ``e_3D + beta e_P``; metres; 2 rows).
+
+Poses are ``cam_from_world`` 4×4 float64 and are updated by a left-multiplied twist
+``exp((rho, phi)) @ cam_from_world``. All arrays are float64 (the problems are small; sub-mm
+accuracy needs double precision). The numpy ``*_reference`` functions are the tests' twins.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mgslam.ops.native import core
+
+#: 95% chi-square quantiles with 2 and 3 degrees of freedom (ORB-SLAM's thresholds).
+CHI2_2DOF = 5.991
+CHI2_3DOF = 7.815
+
+#: Block kinds of :func:`linearize_block`.
+KIND_POINT, KIND_LINE_2D, KIND_LINE_3D = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Camera and solver settings shared by :func:`optimize_pose` and :func:`local_bundle_adjustment`.
+
+    Attributes:
+        fx, fy, cx, cy: pinhole intrinsics, pixels.
+        bf: RGB-D virtual stereo baseline times fx (pixels·metres); ``u_r = u - bf / z``.
+        beta: weight of the endpoint distance e_P in the 3D line error.
+        chi2_mono, chi2_stereo, chi2_line: rejection thresholds of 2-row point, 3-row point and
+            line blocks; their square roots are the Huber thresholds.
+        min_depth_m: a block whose point is closer to the camera than this is invalid (outlier).
+        rounds: outlier-rejection rounds; iterations: LM iterations per round; robust_rounds: the
+            first rounds that use Huber (later ones are plain least squares on the inliers).
+        num_threads: OpenMP threads of the bundle adjustment.
+    """
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    bf: float = 40.0
+    beta: float = 0.1
+    chi2_mono: float = CHI2_2DOF
+    chi2_stereo: float = CHI2_3DOF
+    chi2_line: float = CHI2_2DOF
+    min_depth_m: float = 1e-3
+    rounds: int = 4
+    iterations: int = 10
+    robust_rounds: int = 2
+    num_threads: int = 1
+
+    def native(self):
+        s = core().OptimSettings()
+        for name in (
+            "fx",
+            "fy",
+            "cx",
+            "cy",
+            "bf",
+            "beta",
+            "chi2_mono",
+            "chi2_stereo",
+            "chi2_line",
+            "min_depth_m",
+        ):
+            setattr(s, name, float(getattr(self, name)))
+        for name in ("rounds", "iterations", "robust_rounds", "num_threads"):
+            setattr(s, name, int(getattr(self, name)))
+        return s
+
+
+@dataclass
+class PointObservations:
+    """Point correspondences of one frame (pose optimisation) or many (BA, with ``index``).
+
+    Attributes:
+        obs: P×3 ``(u, v, u_r)`` pixels; ``u_r < 0`` = no stereo coordinate.
+        info: P information values ``1 / sigma²`` (0 = ignore the observation).
+        index: P×2 int32 ``(pose, point)`` for bundle adjustment, ``None`` in pose optimisation.
+    """
+
+    obs: np.ndarray
+    info: np.ndarray
+    index: np.ndarray | None = None
+
+
+@dataclass
+class LineObservations:
+    """Line observations: 2D image lines and/or back-projected 3D segments.
+
+    Attributes:
+        obs_2d: Q×3 normalised image lines (``l0² + l1² = 1``); a NaN row = no 2D block.
+        info_2d: Q information values of the 2D block (1 / pixel²).
+        obs_3d: Q×6 back-projected endpoints ``(a, b)`` in the camera frame, metres; NaN = no 3D block.
+        info_3d: Q information values of the 3D block (1 / m²).
+        index: Q×2 int32 ``(pose, line)`` for bundle adjustment, ``None`` in pose optimisation.
+    """
+
+    obs_2d: np.ndarray
+    info_2d: np.ndarray
+    obs_3d: np.ndarray
+    info_3d: np.ndarray
+    index: np.ndarray | None = None
+
+
+@dataclass
+class OptimResult:
+    """What a solve returns: inlier flags per observation and solver statistics."""
+
+    point_inlier: np.ndarray
+    line_inlier: np.ndarray
+    stats: dict = field(default_factory=dict)
+
+
+def _f64(a, shape_tail: tuple[int, ...], name: str) -> np.ndarray:
+    arr = np.ascontiguousarray(a, dtype=np.float64)
+    if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail:
+        raise ValueError(f"{name} must have shape (N, {', '.join(map(str, shape_tail))}), got {arr.shape}")
+    return arr
+
+
+def _flags(use: np.ndarray | None, n: int, name: str) -> np.ndarray:
+    if use is None:
+        return np.ones(n, np.uint8)
+    flags = np.ascontiguousarray(use, dtype=np.uint8)
+    if flags.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {flags.shape}")
+    return flags.copy()
+
+
+def empty_points() -> PointObservations:
+    return PointObservations(np.zeros((0, 3)), np.zeros(0), np.zeros((0, 2), np.int32))
+
+
+def empty_lines() -> LineObservations:
+    return LineObservations(
+        np.zeros((0, 3)), np.zeros(0), np.zeros((0, 6)), np.zeros(0), np.zeros((0, 2), np.int32)
+    )
+
+
+def _check_points(p: PointObservations, n: int | None) -> tuple[np.ndarray, np.ndarray]:
+    obs = _f64(p.obs, (3,), "point obs")
+    info = np.ascontiguousarray(p.info, dtype=np.float64).reshape(-1)
+    if info.shape[0] != obs.shape[0] or (n is not None and obs.shape[0] != n):
+        raise ValueError("point obs, info and landmarks must have the same length")
+    return obs, info
+
+
+def _check_lines(q: LineObservations, n: int | None) -> tuple[np.ndarray, ...]:
+    obs_2d = _f64(q.obs_2d, (3,), "line obs_2d")
+    obs_3d = _f64(q.obs_3d, (6,), "line obs_3d")
+    info_2d = np.ascontiguousarray(q.info_2d, dtype=np.float64).reshape(-1)
+    info_3d = np.ascontiguousarray(q.info_3d, dtype=np.float64).reshape(-1)
+    m = obs_2d.shape[0]
+    if not (obs_3d.shape[0] == info_2d.shape[0] == info_3d.shape[0] == m) or (n is not None and m != n):
+        raise ValueError("line obs_2d, obs_3d, info_2d, info_3d and landmarks must have the same length")
+    return obs_2d, info_2d, obs_3d, info_3d
+
+
+def optimize_pose(
+    settings: SolverSettings,
+    cam_from_world: np.ndarray,
+    points_in_world: np.ndarray,
+    points: PointObservations,
+    lines_in_world: np.ndarray | None = None,
+    lines: LineObservations | None = None,
+    point_use: np.ndarray | None = None,
+    line_use: np.ndarray | None = None,
+) -> tuple[np.ndarray, OptimResult]:
+    """Pose-only Levenberg-Marquardt with Huber loss and chi-square rejection rounds (native).
+
+    Args:
+        settings: camera and solver settings.
+        cam_from_world: 4×4 initial pose.
+        points_in_world: N×3 landmarks matched to ``points`` (N observations, no index).
+        lines_in_world: M×6 line landmarks ``(P, Q)`` in the world frame matched to ``lines``.
+        point_use, line_use: optional N / M flags, 0 = leave the observation out.
+
+    Returns:
+        ``(cam_from_world, result)``: the optimised 4×4 pose and inlier flags (bool, N and M).
+    """
+    pose = np.ascontiguousarray(cam_from_world, dtype=np.float64).copy()
+    if pose.shape != (4, 4):
+        raise ValueError(f"cam_from_world must be 4×4, got {pose.shape}")
+    pts = _f64(points_in_world, (3,), "points_in_world")
+    obs, info = _check_points(points, pts.shape[0])
+    if lines is None:
+        lines, lines_in_world = empty_lines(), np.zeros((0, 6))
+    lns = _f64(lines_in_world, (6,), "lines_in_world")
+    obs_2d, info_2d, obs_3d, info_3d = _check_lines(lines, lns.shape[0])
+    p_flags = _flags(point_use, pts.shape[0], "point_use")
+    l_flags = _flags(line_use, lns.shape[0], "line_use")
+    stats = core().optimize_pose(
+        settings.native(), pose, pts, obs, info, p_flags, lns, obs_2d, info_2d, obs_3d, info_3d, l_flags
+    )
+    return pose, OptimResult(p_flags.astype(bool), l_flags.astype(bool), dict(stats))
+
+
+def local_bundle_adjustment(
+    settings: SolverSettings,
+    cams_from_world: np.ndarray,
+    fixed: np.ndarray,
+    points_in_world: np.ndarray,
+    points: PointObservations,
+    lines_in_world: np.ndarray | None = None,
+    lines: LineObservations | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, OptimResult]:
+    """Local bundle adjustment over poses, points and line endpoints (native, Schur complement).
+
+    Args:
+        cams_from_world: K×4×4 poses; ``fixed`` K flags (nonzero = held constant; fix at least one).
+        points_in_world: N×3; ``points`` with ``index`` P×2 ``(pose, point)``.
+        lines_in_world: L×6 endpoints ``(P, Q)``; ``lines`` with ``index`` Q×2 ``(pose, line)``.
+
+    Returns:
+        ``(cams_from_world, points_in_world, lines_in_world, result)``: new arrays (inputs are not
+        modified) and per-observation inlier flags of the final round.
+    """
+    poses = np.ascontiguousarray(cams_from_world, dtype=np.float64).copy()
+    if poses.ndim != 3 or poses.shape[1:] != (4, 4):
+        raise ValueError(f"cams_from_world must be K×4×4, got {poses.shape}")
+    fixed_flags = np.ascontiguousarray(fixed, dtype=np.uint8).reshape(-1)
+    if fixed_flags.shape[0] != poses.shape[0]:
+        raise ValueError("fixed must have one flag per pose")
+    pts = _f64(points_in_world, (3,), "points_in_world").copy()
+    obs, info = _check_points(points, None)
+    pidx = np.ascontiguousarray(points.index, dtype=np.int32).reshape(-1, 2)
+    if lines is None:
+        lines, lines_in_world = empty_lines(), np.zeros((0, 6))
+    lns = _f64(lines_in_world, (6,), "lines_in_world").copy()
+    obs_2d, info_2d, obs_3d, info_3d = _check_lines(lines, None)
+    lidx = np.ascontiguousarray(lines.index, dtype=np.int32).reshape(-1, 2)
+    if pidx.shape[0] != obs.shape[0] or lidx.shape[0] != obs_2d.shape[0]:
+        raise ValueError("every observation needs a (pose, landmark) index row")
+    p_flags = np.ones(obs.shape[0], np.uint8)
+    l_flags = np.ones(obs_2d.shape[0], np.uint8)
+    stats = core().local_bundle_adjustment(
+        settings.native(),
+        poses,
+        fixed_flags,
+        pts,
+        lns,
+        pidx,
+        obs,
+        info,
+        p_flags,
+        lidx,
+        obs_2d,
+        info_2d,
+        obs_3d,
+        info_3d,
+        l_flags,
+    )
+    return poses, pts, lns, OptimResult(p_flags.astype(bool), l_flags.astype(bool), dict(stats))
+
+
+def linearize_block(
+    settings: SolverSettings,
+    kind: int,
+    cam_from_world: np.ndarray,
+    x0_in_world: np.ndarray,
+    x1_in_world: np.ndarray,
+    obs: np.ndarray,
+    info: float = 1.0,
+    robust: bool = True,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """One residual block with its analytic Jacobians (native; for tests and diagnostics).
+
+    Returns:
+        ``(residual[:dim], j_pose dim×6, j_landmark dim×3, info)``: row ``r`` of ``j_landmark`` is
+        with respect to ``x0`` for points and line row 0, ``x1`` for line row 1; ``info`` holds
+        ``dim, valid, chi2, weight_info, cost``.
+    """
+    residual = np.zeros(3)
+    j_pose = np.zeros((3, 6))
+    j_lm = np.zeros((3, 3))
+    out = dict(
+        core().linearize_block(
+            settings.native(),
+            int(kind),
+            np.ascontiguousarray(cam_from_world, dtype=np.float64),
+            np.ascontiguousarray(x0_in_world, dtype=np.float64).reshape(3),
+            np.ascontiguousarray(x1_in_world, dtype=np.float64).reshape(3),
+            np.ascontiguousarray(obs, dtype=np.float64).reshape(-1),
+            float(info),
+            bool(robust),
+            residual,
+            j_pose,
+            j_lm,
+        )
+    )
+    d = out["dim"]
+    return residual[:d], j_pose[:d], j_lm[:d], out
+
+
+# ---- helpers shared by callers -------------------------------------------------------------------
+
+
+def image_lines(p_px: np.ndarray, q_px: np.ndarray) -> np.ndarray:
+    """Normalised image lines through segment endpoints: N×3 ``p̄ × q̄`` scaled to ``l0² + l1² = 1``.
+
+    Args:
+        p_px, q_px: N×2 endpoints in pixels.
+    """
+    p = np.concatenate([np.asarray(p_px, np.float64).reshape(-1, 2), np.ones((len(p_px), 1))], axis=1)
+    q = np.concatenate([np.asarray(q_px, np.float64).reshape(-1, 2), np.ones((len(q_px), 1))], axis=1)
+    line = np.cross(p, q)
+    norm = np.linalg.norm(line[:, :2], axis=1, keepdims=True)
+    return line / np.where(norm > 0, norm, 1.0)
+
+
+# ---- numpy twins (tests only) ------------------------------------------------------------------------
+
+
+def _to_cam(cam_from_world: np.ndarray, x_in_world: np.ndarray) -> np.ndarray:
+    return cam_from_world[:3, :3] @ np.asarray(x_in_world, np.float64) + cam_from_world[:3, 3]
+
+
+def point_residual_reference(settings: SolverSettings, cam_from_world, x_in_world, obs) -> np.ndarray:
+    """Twin of the point block: ``(u, v[, u - bf/z]) - obs`` (2 or 3 values)."""
+    x = _to_cam(cam_from_world, x_in_world)
+    u = settings.fx * x[0] / x[2] + settings.cx
+    v = settings.fy * x[1] / x[2] + settings.cy
+    e = [u - obs[0], v - obs[1]]
+    if obs[2] >= 0:
+        e.append(u - settings.bf / x[2] - obs[2])
+    return np.array(e)
+
+
+def line2d_residual_reference(
+    settings: SolverSettings, cam_from_world, p_in_world, q_in_world, line
+) -> np.ndarray:
+    """Twin of the 2D line block: the pixel distances of the projected endpoints to ``line``."""
+    out = []
+    for x_w in (p_in_world, q_in_world):
+        x = _to_cam(cam_from_world, x_w)
+        uv1 = np.array(
+            [settings.fx * x[0] / x[2] + settings.cx, settings.fy * x[1] / x[2] + settings.cy, 1.0]
+        )
+        out.append(float(np.dot(line, uv1)))
+    return np.array(out)
+
+
+def line3d_residual_reference(
+    settings: SolverSettings, cam_from_world, p_in_world, q_in_world, obs
+) -> np.ndarray:
+    """Twin of the 3D line block: ``e_3D + beta e_P`` per endpoint (metres)."""
+    a, b = np.asarray(obs[:3], np.float64), np.asarray(obs[3:6], np.float64)
+    out = []
+    for x_w, own in ((p_in_world, a), (q_in_world, b)):
+        x = _to_cam(cam_from_world, x_w)
+        e3d = np.linalg.norm(np.cross(x - a, x - b)) / np.linalg.norm(a - b)
+        out.append(e3d + settings.beta * np.linalg.norm(x - own))
+    return np.array(out)
