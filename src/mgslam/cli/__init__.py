@@ -17,7 +17,7 @@ from mgslam import __version__
 from mgslam.errors import MgslamError
 
 #: Subcommand modules, in the order ``mgslam --help`` lists them.
-COMMAND_MODULES = ("mgslam.cli.build_info", "mgslam.cli.eval")
+COMMAND_MODULES = ("mgslam.cli.build_info", "mgslam.cli.eval", "mgslam.cli.info")
 
 EXIT_OK = 0
 EXIT_FAILURE = 1

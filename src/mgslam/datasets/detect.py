@@ -1,0 +1,85 @@
+"""Which loader a folder needs, and :func:`open_sequence` that opens it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from mgslam.datasets.common_layout import CALIBRATION_FILES, open_common
+from mgslam.datasets.file_sequence import FileSequence, require_folder
+from mgslam.datasets.icl_nuim import open_icl_nuim
+from mgslam.datasets.replica import open_replica
+from mgslam.datasets.scannet import open_scannet
+from mgslam.datasets.tum import open_tum
+from mgslam.errors import DatasetError
+from mgslam.types import Camera
+
+#: Format name → (loader, what identifies it), in the order detection tries them.
+FORMATS: dict[str, tuple[Callable[..., FileSequence], str]] = {
+    "common": (open_common, f"rgb.txt + depth.txt + {' or '.join(CALIBRATION_FILES)} (common layout)"),
+    "icl-nuim": (
+        open_icl_nuim,
+        "associations.txt + *.gt.freiburg, or associations.txt + rgb/ + depth/ (ICL-NUIM)",
+    ),
+    "tum": (open_tum, "rgb.txt + depth.txt (TUM RGB-D)"),
+    "replica": (open_replica, "results/ + traj.txt (Replica, NICE-SLAM layout)"),
+    "scannet": (open_scannet, "color/ + depth/ + intrinsic/ (ScanNet export)"),
+}
+
+
+def _matches(name: str, path: Path) -> bool:
+    has = lambda *names: all((path / n).exists() for n in names)  # noqa: E731
+    if name == "common":
+        return has("rgb.txt", "depth.txt") and any(has(c) for c in CALIBRATION_FILES)
+    if name == "icl-nuim":
+        gt = any(path.glob("*.gt.freiburg"))
+        return has("associations.txt") and (gt or (has("rgb", "depth") and not has("rgb.txt")))
+    if name == "tum":
+        return has("rgb.txt", "depth.txt")
+    if name == "replica":
+        return has("results", "traj.txt")
+    return has("color", "depth", "intrinsic")
+
+
+def detect_format(path: str | Path) -> str:
+    """The name (a key of :data:`FORMATS`) of the layout of ``path``.
+
+    Raises:
+        DatasetError: the folder is missing or matches no known layout; the message lists what was
+            looked for.
+    """
+    path = require_folder(path, "dataset")
+    for name in FORMATS:
+        if _matches(name, path):
+            return name
+    looked_for = "; ".join(description for _, description in FORMATS.values())
+    raise DatasetError(f"{path}: unknown dataset layout; looked for {looked_for}")
+
+
+def open_sequence(
+    path: str | Path,
+    *,
+    depth_scale: float | None = None,
+    camera: Camera | None = None,
+    undistort: bool = True,
+    format: str | None = None,
+) -> FileSequence:
+    """Opens the RGB-D sequence in ``path``, detecting its layout.
+
+    Args:
+        path: the sequence folder.
+        depth_scale: depth units per metre, overriding the format's default or calibration file.
+        camera: intrinsics (and distortion) overriding the format's default or calibration file.
+        undistort: undistort frames (colour bilinear, depth and labels nearest) when the camera has
+            distortion coefficients; the sequence's ``camera`` is then the undistorted pinhole.
+        format: a key of :data:`FORMATS` to skip detection.
+
+    Raises:
+        DatasetError: the folder is missing, of unknown layout, or fails the loader's checks.
+    """
+    if format is None:
+        format = detect_format(path)
+    elif format not in FORMATS:
+        raise DatasetError(f"{path}: unknown dataset format {format!r}; known: {', '.join(FORMATS)}")
+    loader, _ = FORMATS[format]
+    return loader(path, depth_scale=depth_scale, camera=camera, undistort=undistort)
