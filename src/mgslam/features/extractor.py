@@ -1,0 +1,187 @@
+"""The per-frame feature pipeline: input checks, points and lines in two threads, depth association.
+
+The point job (ORB pyramid → keypoints → depth) and the line job (octave pyramid → EDLines →
+fusion → selection → LBD → 3D fit) run concurrently on a small ThreadPoolExecutor owned by the
+:class:`Extractor`; OpenCV releases the GIL inside its kernels, so on two cores they overlap.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import cv2
+import numpy as np
+
+from mgslam.config.features import FeatureConfig
+from mgslam.features.depth import associate_point_depth, lift_lines
+from mgslam.features.fusion import fuse_segments
+from mgslam.features.lines import LbdDescriber, LineDetector, octave_pyramid, select_lines
+from mgslam.features.orb import OrbExtractor
+from mgslam.features.types import FeatureInputError, FrameFeatures, LineFeatures, PointFeatures
+from mgslam.types import Camera
+
+
+def to_gray(rgb: np.ndarray) -> np.ndarray:
+    """H×W×3 uint8 RGB → H×W uint8 grey, with a :class:`FeatureInputError` for anything else."""
+    rgb = np.asarray(rgb)
+    if rgb.size == 0:
+        raise FeatureInputError(f"feature extraction: the colour image is empty (shape {rgb.shape})")
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise FeatureInputError(
+            f"feature extraction: expected an H×W×3 RGB image, got shape {rgb.shape} "
+            "(convert single-channel images to RGB first)"
+        )
+    if rgb.dtype != np.uint8:
+        raise FeatureInputError(f"feature extraction: expected a uint8 RGB image, got {rgb.dtype}")
+    return cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+
+
+def check_depth(depth_m: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray | None:
+    """Validates an H×W float depth map (metres, 0 = invalid); NaN/inf/negative become 0."""
+    if depth_m is None:
+        return None
+    depth = np.asarray(depth_m)
+    if depth.shape != shape:
+        raise FeatureInputError(
+            f"feature extraction: depth map shape {depth.shape} does not match the image {shape}"
+        )
+    if not np.issubdtype(depth.dtype, np.floating):
+        raise FeatureInputError(
+            f"feature extraction: depth must be float metres, got {depth.dtype} "
+            "(divide raw depth by its depth scale)"
+        )
+    depth = depth.astype(np.float32, copy=False)
+    bad = ~np.isfinite(depth) | (depth < 0)
+    if bad.any():
+        depth = np.where(bad, np.float32(0), depth)
+    return depth
+
+
+class Extractor:
+    """Extracts :class:`FrameFeatures` from RGB-D frames; reuse one per camera stream.
+
+    Owns a two-thread pool (when ``config.threaded`` and lines are enabled); call :meth:`close`
+    or use it as a context manager. One frame at a time (``extract`` is serialised by a lock).
+    """
+
+    def __init__(self, config: FeatureConfig | None = None) -> None:
+        self.config = config or FeatureConfig()
+        if self.config.opencv_threads >= 0:
+            cv2.setNumThreads(self.config.opencv_threads)
+        self._orb = OrbExtractor(self.config.orb)
+        self._line_detector = LineDetector(self.config.lines)
+        self._lbd = LbdDescriber(self.config.lines)
+        self._pool = (
+            ThreadPoolExecutor(max_workers=1, thread_name_prefix="mgslam-lines")
+            if self.config.threaded and self.config.use_lines
+            else None
+        )
+        self._lock = threading.Lock()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def __enter__(self) -> Extractor:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _points(
+        self, gray: np.ndarray, depth: np.ndarray | None, camera: Camera, timings: dict
+    ) -> PointFeatures:
+        t0 = time.perf_counter()
+        points = self._orb.extract(gray)
+        t1 = time.perf_counter()
+        if depth is not None:
+            associate_point_depth(points, depth, camera, self.config.depth)
+        t2 = time.perf_counter()
+        timings["points"] = (t1 - t0) * 1e3
+        timings["point_depth"] = (t2 - t1) * 1e3
+        return points
+
+    def _lines(
+        self, gray: np.ndarray, depth: np.ndarray | None, camera: Camera, timings: dict
+    ) -> LineFeatures:
+        c = self.config.lines
+        t0 = time.perf_counter()
+        pyramid = octave_pyramid(gray, c.n_levels, c.scale_factor)
+        raw = self._line_detector.detect(pyramid)
+        t1 = time.perf_counter()
+        fused = [fuse_segments(s, self.config.fusion) for s in raw]
+        segs, octave = select_lines(fused, c, gray.shape[1], gray.shape[0])
+        t2 = time.perf_counter()
+        desc, kept = self._lbd.describe(gray, segs, octave)
+        lines = LineFeatures.from_segments(segs[kept], octave[kept], desc)
+        t3 = time.perf_counter()
+        if depth is not None:
+            lift_lines(lines, depth, camera, self.config.depth)
+        t4 = time.perf_counter()
+        timings.update(
+            line_detect=(t1 - t0) * 1e3,
+            line_fusion=(t2 - t1) * 1e3,
+            line_describe=(t3 - t2) * 1e3,
+            line_depth=(t4 - t3) * 1e3,
+            n_raw_lines=float(sum(len(s) for s in raw)),
+        )
+        return lines
+
+    def extract(self, rgb: np.ndarray, depth_m: np.ndarray | None, camera: Camera) -> FrameFeatures:
+        """Points (and lines) of one frame, with 3D from ``depth_m`` when given.
+
+        Args:
+            rgb: H×W×3 uint8 RGB image (undistorted, as seen through ``camera``).
+            depth_m: H×W float32 metres registered to ``rgb``, 0 = invalid; ``None`` = no depth.
+            camera: pinhole intrinsics of ``rgb`` (its size must match the image).
+
+        Raises:
+            FeatureInputError: empty, non-RGB or non-uint8 image, a depth map of another size or
+                type, or a camera whose size differs from the image.
+        """
+        gray = to_gray(rgb)
+        h, w = gray.shape
+        if (camera.width, camera.height) != (w, h):
+            raise FeatureInputError(
+                f"feature extraction: camera is {camera.width}x{camera.height} but the image is {w}x{h}"
+            )
+        depth = check_depth(depth_m, (h, w))
+        c = self.config
+        point_timings: dict = {}
+        line_timings: dict = {}
+        with self._lock:
+            t0 = time.perf_counter()
+            future = None
+            if c.use_lines and self._pool is not None:
+                future = self._pool.submit(self._lines, gray, depth, camera, line_timings)
+            points = self._points(gray, depth, camera, point_timings)
+            if future is not None:
+                lines = future.result()
+            elif c.use_lines:
+                lines = self._lines(gray, depth, camera, line_timings)
+            else:
+                lines = LineFeatures.empty()
+            total_ms = (time.perf_counter() - t0) * 1e3
+        timings = {**point_timings, **line_timings, "total": total_ms}
+        return FrameFeatures(
+            points=points,
+            lines=lines,
+            width=w,
+            height=h,
+            point_scale_factors=(c.orb.scale_factor ** np.arange(c.orb.n_levels)).astype(np.float32),
+            line_scale_factors=(float(c.lines.scale_factor) ** np.arange(c.lines.n_levels)).astype(
+                np.float32
+            ),
+            timings_ms=timings,
+        )
+
+
+def extract(
+    rgb: np.ndarray, depth_m: np.ndarray | None, camera: Camera, config: FeatureConfig | None = None
+) -> FrameFeatures:
+    """One-shot :meth:`Extractor.extract` (creates and closes an Extractor; use one for streams)."""
+    with Extractor(config) as extractor:
+        return extractor.extract(rgb, depth_m, camera)

@@ -1,0 +1,125 @@
+"""Line segment fusion (MG-SLAM §III-A): merge the fragments EDLines leaves along one edge.
+
+Two segments merge when all of these hold (the paper's three criteria):
+
+1. their directions differ by less than ``max_angle_deg`` (1 degree);
+2. their nearest endpoints are closer than ``max_gap_px`` (10 px) and, projected on the common
+   direction, they do not overlap (by more than ``max_overlap_px``);
+3. every endpoint of each lies within ``max_perp_px`` of the other's (infinite) line.
+
+The merged segment is refitted: its direction is the principal axis of the union of the two
+segments treated as uniformly dense pixel sets (closed-form length-weighted PCA: a segment from p
+to q has mean (p+q)/2 and scatter (q-p)(q-p)ᵀ/12), its endpoints the extreme projections of the
+pieces' endpoints on that axis. Merging runs in rounds of greedy pairwise merges (closest gap
+first, each segment in at most one merge per round) until nothing merges, so a line broken into
+k pieces is rebuilt in about log2(k) rounds. Descriptors are computed after fusion.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mgslam.config.features import LineFusionConfig
+from mgslam.features.grid import pairs_within_radius
+
+
+def _geometry(segs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    d = segs[:, 2:4] - segs[:, 0:2]
+    length = np.hypot(d[:, 0], d[:, 1])
+    u = d / np.maximum(length, 1e-12)[:, None]
+    return u, length
+
+
+def _candidate_pairs(segs: np.ndarray, max_gap_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i < j) of segments with an endpoint of one within ``max_gap_px`` of the other's."""
+    n = segs.shape[0]
+    ends = segs.reshape(2 * n, 2)
+    qi, ri = pairs_within_radius(ends, max_gap_px, ends)
+    si, sj = qi // 2, ri // 2
+    keep = si < sj
+    code = np.unique(si[keep] * n + sj[keep])
+    return code // n, code % n
+
+
+def merge_mask(
+    segs: np.ndarray, ia: np.ndarray, ib: np.ndarray, config: LineFusionConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """For candidate pairs (ia, ib), whether they satisfy the fusion criteria, and their gap (px)."""
+    u, length = _geometry(segs)
+    a, b = segs[ia], segs[ib]
+    ua, ub = u[ia], u[ib]
+    cos = np.abs((ua * ub).sum(axis=1))
+    ok = cos >= np.cos(np.radians(config.max_angle_deg))
+    ends_a = a.reshape(-1, 2, 2)
+    ends_b = b.reshape(-1, 2, 2)
+    gaps = np.linalg.norm(ends_a[:, :, None, :] - ends_b[:, None, :, :], axis=3).reshape(-1, 4)
+    gap = gaps.min(axis=1)
+    ok &= gap < config.max_gap_px
+    # Overlap along a's direction.
+    sa = (ends_a * ua[:, None, :]).sum(axis=2)
+    sb = (ends_b * ua[:, None, :]).sum(axis=2)
+    overlap = np.minimum(sa.max(1), sb.max(1)) - np.maximum(sa.min(1), sb.min(1))
+    ok &= overlap <= config.max_overlap_px
+    # Perpendicular distances of each segment's endpoints to the other's line.
+    na = np.stack([-ua[:, 1], ua[:, 0]], axis=1)
+    nb = np.stack([-ub[:, 1], ub[:, 0]], axis=1)
+    perp_b_to_a = np.abs(((ends_b - a[:, None, 0:2]) * na[:, None, :]).sum(axis=2)).max(axis=1)
+    perp_a_to_b = np.abs(((ends_a - b[:, None, 0:2]) * nb[:, None, :]).sum(axis=2)).max(axis=1)
+    ok &= (perp_b_to_a < config.max_perp_px) & (perp_a_to_b < config.max_perp_px)
+    ok &= (length[ia] > 0) & (length[ib] > 0)
+    return ok, gap
+
+
+def refit(pieces: np.ndarray) -> np.ndarray:
+    """Segments through groups of pieces: G×K×4 → G×4 (K×4 → 4 also works).
+
+    Length-weighted PCA of the pieces as uniform pixel sets; the result keeps the orientation of
+    each group's longest piece and spans the extreme projections of the pieces' endpoints.
+    """
+    pieces = np.asarray(pieces, np.float64)
+    single = pieces.ndim == 2
+    if single:
+        pieces = pieces[None]
+    p, q = pieces[..., 0:2], pieces[..., 2:4]
+    d = q - p
+    w = np.hypot(d[..., 0], d[..., 1])  # G×K
+    w_sum = np.maximum(w.sum(axis=1), 1e-12)
+    mean_i = 0.5 * (p + q)
+    mean = (w[..., None] * mean_i).sum(axis=1) / w_sum[:, None]  # G×2
+    c = mean_i - mean[:, None, :]
+    outer = c[..., :, None] * c[..., None, :] + d[..., :, None] * d[..., None, :] / 12.0
+    scatter = (w[..., None, None] * outer).sum(axis=1)  # G×2×2
+    _, evecs = np.linalg.eigh(scatter)
+    axis = evecs[..., :, 1]  # eigenvalues ascend: the last column is the principal axis
+    longest = d[np.arange(d.shape[0]), np.argmax(w, axis=1)]
+    axis = np.where(((axis * longest).sum(axis=1) < 0)[:, None], -axis, axis)
+    ends = np.concatenate([p, q], axis=1)  # G×2K×2
+    s = ((ends - mean[:, None, :]) * axis[:, None, :]).sum(axis=2)
+    out = np.concatenate([mean + s.min(axis=1)[:, None] * axis, mean + s.max(axis=1)[:, None] * axis], axis=1)
+    return out[0] if single else out
+
+
+def fuse_segments(segs: np.ndarray, config: LineFusionConfig) -> np.ndarray:
+    """Fuses K×4 segments (x0, y0, x1, y1; one image's pixels) → K'×4 float32, K' <= K."""
+    segs = np.asarray(segs, np.float64).reshape(-1, 4)
+    if not config.enabled or segs.shape[0] < 2:
+        return segs.astype(np.float32)
+    for _ in range(config.max_rounds):
+        ia, ib = _candidate_pairs(segs, config.max_gap_px)
+        if ia.shape[0] == 0:
+            break
+        ok, gap = merge_mask(segs, ia, ib, config)
+        ia, ib, gap = ia[ok], ib[ok], gap[ok]
+        if ia.shape[0] == 0:
+            break
+        used = np.zeros(segs.shape[0], bool)
+        chosen = []
+        for k in np.argsort(gap, kind="stable").tolist():
+            i, j = ia[k], ib[k]
+            if used[i] or used[j]:
+                continue
+            used[i] = used[j] = True
+            chosen.append(k)
+        merged = refit(np.stack([segs[ia[chosen]], segs[ib[chosen]]], axis=1))
+        segs = np.concatenate([segs[~used], merged])
+    return segs.astype(np.float32)
