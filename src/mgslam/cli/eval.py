@@ -40,6 +40,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     traj.add_argument(
         "--plot", type=Path, metavar="PNG", help="plot file (default: next to EST, named <EST stem>_ate.png)"
     )
+    traj.add_argument(
+        "--keyframes",
+        type=Path,
+        metavar="FILE",
+        help="TUM file of the keyframes (a run's keyframes.txt): adds the keyframe-only ATE",
+    )
     traj.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
     traj.set_defaults(handler=run_traj)
 
@@ -52,6 +58,7 @@ def run_traj(args: argparse.Namespace) -> int:
     evaluation = evaluate_trajectory_files(
         args.gt,
         args.est,
+        keyframes_path=args.keyframes,
         with_scale=args.sim3,
         max_dt_s=args.max_dt,
         rpe_delta=args.rpe_delta,

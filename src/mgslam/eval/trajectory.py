@@ -294,12 +294,14 @@ def relative_pose_error(
 
 @dataclass(frozen=True)
 class TrajectoryEvaluation:
-    """ATE and RPE of one estimate against its ground truth, with the protocol line."""
+    """ATE and RPE of one estimate against its ground truth, with the protocol line;
+    ``keyframe_ate`` when keyframe timestamps were given."""
 
     associated: AssociatedPoses
     ate: AteResult
     rpe: RpeResult
     protocol: str
+    keyframe_ate: AteResult | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready summary (metres, degrees)."""
@@ -317,6 +319,7 @@ class TrajectoryEvaluation:
                 "translation_m": alignment.translation.tolist(),
             },
             "ate_m": self.ate.stats.as_dict(),
+            "keyframe_ate_m": None if self.keyframe_ate is None else self.keyframe_ate.stats.as_dict(),
             "rpe": {
                 "delta": self.rpe.delta,
                 "delta_unit": self.rpe.delta_unit,
@@ -336,8 +339,10 @@ def evaluate_trajectory(
     max_dt_s: float = ATE_MAX_DT_S,
     rpe_delta: float = 1,
     rpe_delta_unit: str = "frames",
+    keyframe_timestamps_s: np.ndarray | None = None,
 ) -> TrajectoryEvaluation:
-    """Associates, aligns, and computes ATE and RPE (on the aligned estimate)."""
+    """Associates, aligns, and computes ATE and RPE (on the aligned estimate), and the keyframe
+    ATE (:func:`keyframe_ate`) when ``keyframe_timestamps_s`` is given."""
     associated = associate_poses(
         gt_timestamps_s, gt_world_from_cam, est_timestamps_s, est_world_from_cam, max_dt_s=max_dt_s
     )
@@ -350,12 +355,23 @@ def evaluate_trajectory(
         delta=rpe_delta,
         delta_unit=rpe_delta_unit,
     )
+    keyframes = None
+    if keyframe_timestamps_s is not None:
+        keyframes = keyframe_ate(associated, keyframe_timestamps_s, with_scale=with_scale)
     protocol = trajectory_protocol_line(with_scale=with_scale, max_dt_s=max_dt_s)
-    return TrajectoryEvaluation(associated=associated, ate=ate, rpe=rpe, protocol=protocol)
+    return TrajectoryEvaluation(
+        associated=associated, ate=ate, rpe=rpe, protocol=protocol, keyframe_ate=keyframes
+    )
 
 
-def evaluate_trajectory_files(gt_path: str | Path, est_path: str | Path, **options) -> TrajectoryEvaluation:
-    """:func:`evaluate_trajectory` on two TUM files; errors name both files.
+def evaluate_trajectory_files(
+    gt_path: str | Path, est_path: str | Path, *, keyframes_path: str | Path | None = None, **options
+) -> TrajectoryEvaluation:
+    """:func:`evaluate_trajectory` on TUM files; errors name the files.
+
+    Args:
+        keyframes_path: optional TUM file of the keyframes (``keyframes.txt`` of a run); only its
+            timestamps are used, to select the keyframes among the estimated poses.
 
     Raises:
         DatasetError: a file is missing or malformed (from :func:`read_tum_trajectory`).
@@ -363,8 +379,11 @@ def evaluate_trajectory_files(gt_path: str | Path, est_path: str | Path, **optio
     """
     gt_ts, gt_poses = read_tum_trajectory(gt_path)
     est_ts, est_poses = read_tum_trajectory(est_path)
+    keyframe_ts = None if keyframes_path is None else read_tum_trajectory(keyframes_path)[0]
     try:
-        return evaluate_trajectory(gt_ts, gt_poses, est_ts, est_poses, **options)
+        return evaluate_trajectory(
+            gt_ts, gt_poses, est_ts, est_poses, keyframe_timestamps_s=keyframe_ts, **options
+        )
     except EvaluationError as exc:
         raise EvaluationError(f"{est_path} against {gt_path}: {exc}") from exc
 
@@ -387,6 +406,10 @@ def format_trajectory_table(evaluation: TrajectoryEvaluation) -> str:
         f"alignment         {alignment}",
         header,
         row("ATE [cm]", ate.stats, 100.0),
+    ]
+    if evaluation.keyframe_ate is not None:
+        lines.append(row("ATE keyframes [cm]", evaluation.keyframe_ate.stats, 100.0))
+    lines += [
         row(f"RPE trans [cm] ({delta})", rpe.translation, 100.0),
         row(f"RPE rot [deg] ({delta})", rpe.rotation, 1.0),
         evaluation.protocol,

@@ -48,6 +48,20 @@ def test_eval_traj_sim3_and_plot_path(trajectories, tmp_path, capsys):
     assert plot.is_file()
 
 
+def test_eval_traj_keyframe_ate(trajectories, tmp_path, capsys):
+    gt, est = trajectories
+    # The even poses carry the offset, so the even poses alone align perfectly.
+    keyframes = _write(tmp_path / "keyframes.txt", "".join(est.read_text().splitlines(True)[1::2][::3]))
+    json_path = tmp_path / "kf.json"
+    assert (
+        main(["eval", "traj", str(gt), str(est), "--keyframes", str(keyframes), "--json", str(json_path)])
+        == 0
+    )
+    row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("ATE keyframes"))
+    assert float(row.split()[3]) == pytest.approx(0.0, abs=1e-4) and row.split()[-1] == "10"
+    assert json.loads(json_path.read_text())["keyframe_ate_m"]["count"] == 10
+
+
 def _write(path, text):
     path.write_text(text)
     return path
