@@ -1,4 +1,5 @@
-"""``mgslam eval traj GT EST``: ATE and RPE of an estimated trajectory, table, plot and JSON."""
+"""``mgslam eval traj GT EST``: ATE and RPE of an estimated trajectory, table, plot and JSON;
+``mgslam eval protocol``: the pinned evaluation protocol."""
 
 from __future__ import annotations
 
@@ -48,6 +49,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     traj.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
     traj.set_defaults(handler=run_traj)
+    protocol = targets.add_parser("protocol", help="print the pinned evaluation protocol")
+    protocol.set_defaults(handler=run_protocol)
+
+
+def run_protocol(args: argparse.Namespace) -> int:
+    from mgslam.eval.protocol import EVALUATION_PROTOCOL
+
+    print(EVALUATION_PROTOCOL, end="")
+    return 0
 
 
 def run_traj(args: argparse.Namespace) -> int:

@@ -17,6 +17,8 @@ SSIM_SIGMA_PX = 1.5
 MESH_SAMPLES = 200_000
 MESH_THRESHOLD_M = 0.05
 
+_SSIM_WINDOW = f"Gaussian window {SSIM_WINDOW_SIZE}x{SSIM_WINDOW_SIZE}, sigma {SSIM_SIGMA_PX} px, as 3DGS"
+
 EVALUATION_PROTOCOL = f"""\
 mgslam evaluation protocol
 - ATE: RMSE of translations after SE(3) Umeyama alignment (no scale for RGB-D), all frames,
@@ -24,10 +26,9 @@ mgslam evaluation protocol
   keyframe-only ATE (keyframes aligned on their own) is reported beside it.
 - RPE: translation (m) and rotation (deg) error of relative poses over a fixed number of frames
   or metres of ground-truth path, after the same alignment.
-- Rendering: PSNR and SSIM (Gaussian window {SSIM_WINDOW_SIZE}x{SSIM_WINDOW_SIZE}, sigma {SSIM_SIGMA_PX} px,
-  as 3DGS) on valid pixels of every {RENDER_EVERY_N_FRAMES}th frame, for training views and for
-  non-keyframes; depth L1 in cm on pixels valid in both depths; LPIPS only when its weights are
-  installed locally.
+- Rendering: PSNR and SSIM ({_SSIM_WINDOW})
+  on valid pixels of every {RENDER_EVERY_N_FRAMES}th frame, for training views and for non-keyframes;
+  depth L1 in cm on pixels valid in both depths; LPIPS only when its weights are installed locally.
 - Completion and mesh: NICE-SLAM definitions ({MESH_SAMPLES} samples; accuracy, completion,
   completion ratio < {MESH_THRESHOLD_M * 100:g} cm), F-score at {MESH_THRESHOLD_M * 100:g} cm.
 """
@@ -54,7 +55,7 @@ def trajectory_protocol_line(*, with_scale: bool, max_dt_s: float) -> str:
 def rendering_protocol_line() -> str:
     """One line stating the rendering protocol (PSNR, SSIM, depth L1, LPIPS)."""
     return (
-        f"protocol: PSNR and SSIM (Gaussian {SSIM_WINDOW_SIZE}x{SSIM_WINDOW_SIZE}, sigma {SSIM_SIGMA_PX} px, "
-        f"as 3DGS) on valid pixels, every {RENDER_EVERY_N_FRAMES}th frame, training views and non-keyframes; "
+        f"protocol: PSNR and SSIM ({_SSIM_WINDOW}) on valid pixels, every {RENDER_EVERY_N_FRAMES}th frame, "
+        "training views and non-keyframes; "
         "depth L1 (cm) on pixels valid in both; LPIPS only with locally installed weights"
     )

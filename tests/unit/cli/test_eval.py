@@ -62,6 +62,14 @@ def test_eval_traj_keyframe_ate(trajectories, tmp_path, capsys):
     assert json.loads(json_path.read_text())["keyframe_ate_m"]["count"] == 10
 
 
+def test_eval_protocol_prints_the_pinned_protocol(capsys):
+    assert main(["eval", "protocol"]) == 0
+    out = capsys.readouterr().out
+    assert (
+        "SE(3) Umeyama" in out and "0.02 s" in out and "every 5th frame" in out and "F-score at 5 cm" in out
+    )
+
+
 def _write(path, text):
     path.write_text(text)
     return path
