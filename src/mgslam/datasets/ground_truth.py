@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from mgslam.io.association import DEFAULT_MAX_DT_S, associate_timestamps
+from mgslam.io.association import DEFAULT_MAX_DT_S
 
 
 def poses_at(
@@ -17,9 +17,8 @@ def poses_at(
     """Ground-truth ``world_from_cam`` at each query time.
 
     A query that lies between two ground-truth samples both within ``max_dt_s`` of it gets the
-    linear (translation) / slerp (rotation) interpolation of the two; one that matches a sample
-    exactly gets that sample; otherwise the sample associated with it by
-    :func:`~mgslam.io.association.associate_timestamps` (within ``max_dt_s``), or ``None``.
+    linear (translation) / slerp (rotation) interpolation of the two; otherwise the nearest sample
+    when it is within ``max_dt_s`` (several queries may share it), else ``None``.
 
     Args:
         gt_timestamps_s: M sorted ground-truth timestamps, seconds.
@@ -32,20 +31,23 @@ def poses_at(
     gt_t = np.asarray(gt_timestamps_s, dtype=np.float64)
     query = np.asarray(query_s, dtype=np.float64)
     out: list[np.ndarray | None] = [None] * len(query)
-    matched_query, matched_gt = associate_timestamps(query, gt_t, max_dt_s=max_dt_s)
-    for q, g in zip(matched_query, matched_gt, strict=True):
-        out[q] = gt_world_from_cam[g].copy()
     right = np.searchsorted(gt_t, query, side="left")
-    inside = (right > 0) & (right < len(gt_t))
-    for q in np.flatnonzero(inside):
+    for q, t in enumerate(query):
         j = right[q]
-        t0, t1 = gt_t[j - 1], gt_t[j]
-        if query[q] == t1 or query[q] - t0 > max_dt_s or t1 - query[q] > max_dt_s or t1 <= t0:
+        if 0 < j < len(gt_t) and gt_t[j] != t and t - gt_t[j - 1] <= max_dt_s and gt_t[j] - t <= max_dt_s:
+            out[q] = _interpolate(
+                gt_world_from_cam[j - 1], gt_world_from_cam[j], (t - gt_t[j - 1]) / (gt_t[j] - gt_t[j - 1])
+            )
             continue
-        a = (query[q] - t0) / (t1 - t0)
-        pose = np.eye(4)
-        rotations = Rotation.from_matrix(gt_world_from_cam[[j - 1, j], :3, :3])
-        pose[:3, :3] = Slerp([0.0, 1.0], rotations)([a]).as_matrix()[0]
-        pose[:3, 3] = (1 - a) * gt_world_from_cam[j - 1, :3, 3] + a * gt_world_from_cam[j, :3, 3]
-        out[q] = pose
+        near = [k for k in (j - 1, j) if 0 <= k < len(gt_t) and abs(gt_t[k] - t) <= max_dt_s]
+        if near:
+            out[q] = gt_world_from_cam[min(near, key=lambda k: abs(gt_t[k] - t))].copy()
     return out
+
+
+def _interpolate(a_world_from_cam: np.ndarray, b_world_from_cam: np.ndarray, fraction: float) -> np.ndarray:
+    pose = np.eye(4)
+    rotations = Rotation.from_matrix(np.stack([a_world_from_cam[:3, :3], b_world_from_cam[:3, :3]]))
+    pose[:3, :3] = Slerp([0.0, 1.0], rotations)([fraction]).as_matrix()[0]
+    pose[:3, 3] = (1 - fraction) * a_world_from_cam[:3, 3] + fraction * b_world_from_cam[:3, 3]
+    return pose

@@ -55,7 +55,13 @@ def write_lists(root: Path, stamps: np.ndarray, folder: str, suffix: str, name: 
 
 
 def write_common(
-    root: Path, n: int = 4, *, depth_scale: float = 5000.0, semantics: bool = False, seed: int = 0
+    root: Path,
+    n: int = 4,
+    *,
+    depth_scale: float = 5000.0,
+    semantics: bool = False,
+    seed: int = 0,
+    camera: Camera = CAMERA,
 ) -> Path:
     """A common-layout sequence of ``n`` frames at 30 Hz with per-frame ground truth."""
     rng = np.random.default_rng(seed)
@@ -66,18 +72,18 @@ def write_common(
     write_lists(root, stamps, "rgb", ".png", "rgb")
     write_lists(root, stamps, "depth", ".png", "depth")
     for i in range(n):
-        write_rgb(root / "rgb" / f"{i:06d}.png", random_rgb(rng))
-        write_depth_png(root / "depth" / f"{i:06d}.png", plane_depth(world_from_cam[i]), depth_scale)
+        write_rgb(root / "rgb" / f"{i:06d}.png", random_rgb(rng, camera))
+        write_depth_png(root / "depth" / f"{i:06d}.png", plane_depth(world_from_cam[i], camera), depth_scale)
     write_tum_trajectory(root / "groundtruth.txt", stamps, world_from_cam)
     intrinsics = {
-        "fx": CAMERA.fx,
-        "fy": CAMERA.fy,
-        "cx": CAMERA.cx,
-        "cy": CAMERA.cy,
-        "width": WIDTH,
-        "height": HEIGHT,
+        "fx": camera.fx,
+        "fy": camera.fy,
+        "cx": camera.cx,
+        "cy": camera.cy,
+        "width": camera.width,
+        "height": camera.height,
         "depth_scale": depth_scale,
-        "distortion": [0, 0, 0, 0, 0],
+        "distortion": list(camera.distortion or (0, 0, 0, 0, 0)),
     }
     (root / "intrinsics.json").write_text(json.dumps(intrinsics))
     if semantics:
@@ -191,3 +197,11 @@ def write_icl(
     icl_poses = FLIP_Y @ world_from_cam_opencv @ FLIP_Y
     write_tum_trajectory(root / "traj.gt.freiburg", numbers.astype(float), icl_poses)
     return root
+
+
+def corrupt_png_data(path):
+    """Overwrites bytes inside the image data, as a bad disk or copy would (chunk CRC no longer fits)."""
+    data = bytearray(path.read_bytes())
+    start = data.index(b"IDAT") + 8
+    data[start : start + 6] = b"\x00\xff\x00\xff\x00\xff"
+    path.write_bytes(bytes(data))
