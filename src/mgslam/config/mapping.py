@@ -74,7 +74,9 @@ class MappingConfig:
     lambda_depth: float = doc_field(0.1, "paper lambda_D: weight of the L1 depth term (metres)")
     lambda_semantic: float = doc_field(0.1, "paper lambda_S: weight of the L1 semantic term")
     lambda_line: float = doc_field(0.25, "paper lambda_l: extra weight of pixels on fused line segments")
-    line_width_px: int = doc_field(3, "thickness of the rasterised line-segment mask at mapping resolution")
+    line_width_px: int = doc_field(
+        2, "cv2.line thickness of the line-segment mask at mapping resolution (2 draws a 3-pixel band)"
+    )
     # --- densification and pruning (3DGS) -------------------------------------------------------------
     densify_every: int = doc_field(50, "iterations between densify/prune steps (0 = never densify)")
     densify_grad_threshold: float = doc_field(

@@ -1,0 +1,169 @@
+"""Keyframes kept for mapping (images at mapping resolution) and the optimisation window.
+
+A keyframe is stored compactly (uint8 colour and labels, float32 depth, a bool line mask) and
+turned into loss targets on demand. The window of a new keyframe is itself, its most recent
+predecessors and a few random older keyframes (so earlier parts of the map are not forgotten).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+
+from mgslam.config.mapping import MappingConfig
+from mgslam.mapping.losses import KeyframeTargets, line_mask
+from mgslam.mapping.semantics import encode_semantics
+from mgslam.types import Camera
+
+#: Relative depth spread inside a resampled pixel above which the pixel is marked invalid (edges).
+_MAX_BLOCK_DEPTH_SPREAD = 0.02
+
+
+@dataclass
+class Keyframe:
+    """One keyframe at mapping resolution.
+
+    Attributes:
+        kf_id: the tracker's keyframe id.
+        rgb: H×W×3 uint8.
+        depth_m: H×W float32 metres, 0 = invalid.
+        semantics: H×W uint8 class ids, or ``None``.
+        lines: H×W bool mask of fused line-segment pixels, or ``None``.
+        world_from_cam: 4×4 float64 current pose estimate.
+    """
+
+    kf_id: int
+    rgb: np.ndarray
+    depth_m: np.ndarray
+    semantics: np.ndarray | None
+    lines: np.ndarray | None
+    world_from_cam: np.ndarray
+
+    def targets(self, config: MappingConfig) -> KeyframeTargets:
+        """Loss targets as float32 tensors."""
+        weight = None
+        if self.lines is not None and config.lambda_line > 0:
+            weight = torch.from_numpy(1.0 + config.lambda_line * self.lines.astype(np.float32))
+        code = None if self.semantics is None else torch.from_numpy(encode_semantics(self.semantics))
+        return KeyframeTargets(
+            rgb=torch.from_numpy(self.rgb.astype(np.float32) / 255.0),
+            depth_m=torch.from_numpy(self.depth_m),
+            semantic_code=code,
+            pixel_weight=weight,
+        )
+
+
+def resize_depth(depth_m: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Area-averaged depth over valid pixels; resampled pixels straddling a depth edge become 0."""
+    depth = np.asarray(depth_m, dtype=np.float32)
+    if depth.shape == (height, width):
+        return depth.copy()
+    valid = (depth > 0).astype(np.float32)
+    size = (width, height)
+    frac = cv2.resize(valid, size, interpolation=cv2.INTER_AREA)
+    mean = cv2.resize(depth, size, interpolation=cv2.INTER_AREA) / np.maximum(frac, 1e-6)
+    mean_sq = cv2.resize(depth * depth, size, interpolation=cv2.INTER_AREA) / np.maximum(frac, 1e-6)
+    spread = np.sqrt(np.maximum(mean_sq - mean * mean, 0.0))
+    ok = (frac > 0.999) & (spread <= _MAX_BLOCK_DEPTH_SPREAD * mean)
+    return np.where(ok, mean, 0.0).astype(np.float32)
+
+
+def make_keyframe(
+    kf_id: int,
+    rgb: np.ndarray,
+    depth_m: np.ndarray,
+    semantics: np.ndarray | None,
+    world_from_cam: np.ndarray,
+    line_segments_px: np.ndarray | None,
+    camera: Camera,
+    map_camera: Camera,
+    config: MappingConfig,
+) -> Keyframe:
+    """Resizes one keyframe from ``camera``'s to ``map_camera``'s resolution and draws its lines.
+
+    Args:
+        rgb, depth_m, semantics: the full-resolution images (``camera``'s size).
+        line_segments_px: N×4 fused segment endpoints in full-resolution pixels, or ``None``.
+    """
+    if rgb.shape[:2] != (camera.height, camera.width) or depth_m.shape != (camera.height, camera.width):
+        raise ValueError(
+            f"keyframe {kf_id}: images are {rgb.shape[1]}x{rgb.shape[0]} / "
+            f"{depth_m.shape[1]}x{depth_m.shape[0]}, "
+            f"the camera is {camera.width}x{camera.height}"
+        )
+    size = (map_camera.width, map_camera.height)
+    depth = np.where(np.isfinite(depth_m), depth_m, 0).astype(np.float32)
+    if config.max_depth_m > 0:
+        depth = np.where(depth <= config.max_depth_m, depth, 0).astype(np.float32)
+    same = size == (camera.width, camera.height)
+    small_rgb = rgb.copy() if same else cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
+    labels = None
+    if semantics is not None:
+        labels = semantics.copy() if same else cv2.resize(semantics, size, interpolation=cv2.INTER_NEAREST)
+    lines = None
+    if line_segments_px is not None:
+        factor = map_camera.width / camera.width
+        segments = (np.asarray(line_segments_px, dtype=np.float64).reshape(-1, 4) + 0.5) * factor - 0.5
+        lines = line_mask(segments, map_camera.height, map_camera.width, config.line_width_px)
+    return Keyframe(
+        kf_id=int(kf_id),
+        rgb=np.ascontiguousarray(small_rgb, dtype=np.uint8),
+        depth_m=resize_depth(depth, *size),
+        semantics=None if labels is None else np.ascontiguousarray(labels, dtype=np.uint8),
+        lines=lines,
+        world_from_cam=np.asarray(world_from_cam, dtype=np.float64).copy(),
+    )
+
+
+class KeyframeStore:
+    """Every mapped keyframe by id, in insertion order."""
+
+    def __init__(self) -> None:
+        self._keyframes: dict[int, Keyframe] = {}
+
+    def __len__(self) -> int:
+        return len(self._keyframes)
+
+    def __contains__(self, kf_id: int) -> bool:
+        return int(kf_id) in self._keyframes
+
+    def __getitem__(self, kf_id: int) -> Keyframe:
+        return self._keyframes[int(kf_id)]
+
+    @property
+    def ids(self) -> list[int]:
+        return list(self._keyframes)
+
+    def add(self, keyframe: Keyframe) -> None:
+        self._keyframes[keyframe.kf_id] = keyframe
+
+    def nbytes(self) -> int:
+        """Bytes of the stored images."""
+        total = 0
+        for kf in self._keyframes.values():
+            total += kf.rgb.nbytes + kf.depth_m.nbytes
+            total += 0 if kf.semantics is None else kf.semantics.nbytes
+            total += 0 if kf.lines is None else kf.lines.nbytes
+        return total
+
+    def window(self, current_id: int, n_recent: int, n_random: int, generator: torch.Generator) -> list[int]:
+        """``[current_id]`` + up to ``n_recent`` latest other keyframes + ``n_random`` random older ones."""
+        others = [k for k in self._keyframes if k != int(current_id)]
+        recent = others[-n_recent:] if n_recent > 0 else []
+        older = others[: len(others) - len(recent)]
+        picked: list[int] = []
+        if older and n_random > 0:
+            order = torch.randperm(len(older), generator=generator)[:n_random].tolist()
+            picked = [older[i] for i in sorted(order)]
+        return [int(current_id), *recent, *picked]
+
+    def state_dict(self) -> dict:
+        return {"keyframes": [dict(vars(kf)) for kf in self._keyframes.values()]}
+
+    def load_state_dict(self, state: dict) -> None:
+        self._keyframes = {}
+        for entry in state["keyframes"]:
+            self.add(Keyframe(**entry))

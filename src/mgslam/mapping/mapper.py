@@ -1,0 +1,283 @@
+"""The mapping backend: per-keyframe insertion and optimisation of the Gaussian map (paper §III-B).
+
+For each keyframe the :class:`Mapper` resizes the images to the mapping resolution, inserts
+Gaussians where the map does not yet cover the observed depth, then runs ``iters_per_keyframe``
+Adam steps, each rendering one view of the window (the new keyframe, its latest predecessors and
+random older keyframes) against colour, depth and semantic targets with line pixels re-weighted.
+3DGS densification runs every ``densify_every`` steps; transparent Gaussians are pruned at the end.
+
+Thread-safety: every public method takes the mapper's lock, so a viewer thread may call
+:meth:`Mapper.render_view` while the mapping thread optimises. Offline runs are deterministic for
+a given seed (one CPU ``torch.Generator`` drives every random choice).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mgslam.config.base import config_to_dict
+from mgslam.config.mapping import MappingConfig
+from mgslam.geometry import invert
+from mgslam.io.ply_gaussians import write_gaussian_ply
+from mgslam.mapping.densify import GradientStats, densify, prune, reset_opacity
+from mgslam.mapping.gaussian_map import GaussianMap, LearningRates
+from mgslam.mapping.insertion import new_gaussians, uncovered_mask
+from mgslam.mapping.keyframe_window import KeyframeStore, make_keyframe
+from mgslam.mapping.losses import KeyframeTargets, mapping_loss, psnr
+from mgslam.mapping.semantics import SEMANTIC_DIM
+from mgslam.render import GaussianParams, RenderOutput, render
+from mgslam.types import Camera, Frame
+
+logger = logging.getLogger(__name__)
+
+#: Scene extent = this factor times the 95th-percentile distance of the first keyframe's points
+#: from their centroid (3DGS uses 1.1 times the camera-centre radius).
+_EXTENT_FACTOR = 1.1
+#: Opacity below which Gaussians are removed at every densification step (3DGS).
+_DENSIFY_MIN_OPACITY = 0.005
+
+
+def learning_rates(config: MappingConfig) -> LearningRates:
+    """The Adam learning rates a :class:`MappingConfig` asks for."""
+    return LearningRates(
+        position_init=config.lr_position_init, position_final=config.lr_position_final,
+        position_max_steps=config.lr_position_max_steps, color=config.lr_color, semantic=config.lr_semantic,
+        opacity=config.lr_opacity, scale=config.lr_scale, rotation=config.lr_rotation,
+    )
+
+
+def estimate_scene_extent(depth_m: np.ndarray, camera: Camera) -> float:
+    """Extent (metres) of the points of one depth image around their centroid, for the lr scale."""
+    v, u = np.nonzero(depth_m > 0)
+    if len(v) < 10:
+        return 1.0
+    z = depth_m[v, u].astype(np.float64)
+    points = np.stack([(u - camera.cx) / camera.fx * z, (v - camera.cy) / camera.fy * z, z], axis=1)
+    radius = np.linalg.norm(points - points.mean(axis=0), axis=1)
+    return float(max(_EXTENT_FACTOR * np.percentile(radius, 95), 0.1))
+
+
+class Mapper:
+    """Builds and optimises the Gaussian map from keyframes.
+
+    Args:
+        camera: intrinsics of the (undistorted) frames given to :meth:`add_keyframe`.
+        config: mapping settings; ``resolution_scale`` sets the mapping resolution.
+        seed: seed of the generator behind every random draw.
+    """
+
+    def __init__(self, camera: Camera, config: MappingConfig | None = None, seed: int = 0) -> None:
+        self.camera = camera.undistorted()
+        self.config = config or MappingConfig()
+        scale = self.config.resolution_scale
+        self.map_camera = self.camera if scale == 1.0 else self.camera.scaled(scale)
+        self.seed = int(seed)
+        self.generator = torch.Generator().manual_seed(self.seed)
+        self.keyframes = KeyframeStore()
+        self._map: GaussianMap | None = None
+        self._lock = threading.RLock()
+        self._background = torch.tensor(self.config.background, dtype=torch.float32)
+
+    # ---------------------------------------------------------------------------- access
+    @property
+    def gaussian_map(self) -> GaussianMap:
+        """The map (empty before the first keyframe)."""
+        with self._lock:
+            if self._map is None:
+                self._map = GaussianMap(learning_rates(self.config), self.config.scene_extent_m or 1.0,
+                                        SEMANTIC_DIM)
+            return self._map
+
+    def map_nbytes(self) -> int:
+        """Bytes of the Gaussian parameters (what map.ply holds, without optimiser state)."""
+        with self._lock:
+            return 0 if self._map is None else self._map.nbytes()
+
+    def _params(self) -> GaussianParams:
+        gmap = self.gaussian_map
+        return GaussianParams(means=gmap.means, log_scales=gmap.log_scales, quats_xyzw=gmap.quats_xyzw,
+                              opacity_logits=gmap.opacity_logits, colors=gmap.colors(),
+                              features=gmap.semantics)
+
+    def _render(self, camera: Camera, world_from_cam: np.ndarray) -> RenderOutput:
+        return render(self._params(), camera, world_from_cam, background=self._background,
+                      backend=self.config.backend)
+
+    def render_view(self, world_from_cam: np.ndarray, camera: Camera | None = None) -> RenderOutput:
+        """Renders the map (no gradients) through ``camera`` (default: the full-resolution camera)."""
+        with self._lock, torch.no_grad():
+            return self._render(camera or self.camera, np.asarray(world_from_cam, dtype=np.float64))
+
+    # -------------------------------------------------------------------------- keyframes
+    def add_keyframe(
+        self,
+        kf_id: int,
+        frame: Frame,
+        world_from_cam: np.ndarray,
+        line_segments_px: np.ndarray | None = None,
+    ) -> dict:
+        """Inserts Gaussians for a new keyframe and optimises the window around it.
+
+        Args:
+            kf_id: unique keyframe id (the anchor of the Gaussians it inserts).
+            frame: the keyframe's images (``rgb``, ``depth``, optional ``semantics``) at full resolution.
+            world_from_cam: 4×4 float64 pose estimate of the keyframe.
+            line_segments_px: N×4 fused line segments ``(x0, y0, x1, y1)`` in full-resolution pixels.
+
+        Returns:
+            ``{"n_gaussians", "n_inserted", "n_cloned", "n_split", "n_pruned", "loss", "psnr_db", "ms",
+            "ms_per_iter", "iters"}``; ``loss`` and ``psnr_db`` are of the keyframe's own last rendering.
+        """
+        start = time.perf_counter()
+        with self._lock:
+            if kf_id in self.keyframes:
+                raise ValueError(f"keyframe {kf_id} was already added to the mapper")
+            keyframe = make_keyframe(kf_id, frame.rgb, frame.depth, frame.semantics, world_from_cam,
+                                     line_segments_px, self.camera, self.map_camera, self.config)
+            if self._map is None and self.config.scene_extent_m <= 0:
+                extent = estimate_scene_extent(keyframe.depth_m, self.map_camera)
+                self._map = GaussianMap(learning_rates(self.config), extent, SEMANTIC_DIM)
+                logger.info("mapping: scene extent %.2f m from keyframe %d", extent, kf_id)
+            self.keyframes.add(keyframe)
+            targets = keyframe.targets(self.config)
+            n_inserted = self._insert(keyframe.kf_id, targets)
+            window = self.keyframes.window(kf_id, self.config.window_recent, self.config.window_random,
+                                           self.generator)
+            stats = self._optimise(window, self.config.iters_per_keyframe, {kf_id: targets}, focus=kf_id)
+            stats.update(n_inserted=n_inserted, n_gaussians=len(self.gaussian_map))
+            stats["ms"] = (time.perf_counter() - start) * 1e3
+            return stats
+
+    def _insert(self, kf_id: int, targets: KeyframeTargets) -> int:
+        keyframe = self.keyframes[kf_id]
+        gmap = self.gaussian_map
+        alpha = rendered_depth = None
+        if len(gmap):
+            with torch.no_grad():
+                out = self._render(self.map_camera, keyframe.world_from_cam)
+            alpha, rendered_depth = out.alpha, out.depth
+        mask = uncovered_mask(targets.depth_m, alpha, rendered_depth, self.config)
+        rows = new_gaussians(targets.rgb, targets.depth_m, targets.semantic_code, mask, self.map_camera,
+                             keyframe.world_from_cam, self.config, self.generator, SEMANTIC_DIM)
+        gmap.append(rows, kf_id)
+        return int(rows["means"].shape[0])
+
+    def _optimise(self, window: list[int], n_iters: int, targets: dict[int, KeyframeTargets],
+                  focus: int | None, densify_until: int | None = None) -> dict:
+        """``n_iters`` Adam steps over ``window``; ``focus`` gets ``current_fraction`` of the steps."""
+        cfg = self.config
+        gmap = self.gaussian_map
+        densify_until = n_iters if densify_until is None else densify_until
+        grad_stats = GradientStats(len(gmap))
+        totals = {"n_cloned": 0, "n_split": 0, "n_pruned": 0, "loss": float("nan"), "psnr_db": float("nan")}
+        others = [k for k in window if k != focus]
+        start = time.perf_counter()
+        for it in range(n_iters):
+            kf_id = self._pick_view(it, focus, others)
+            if kf_id not in targets:
+                targets[kf_id] = self.keyframes[kf_id].targets(cfg)
+            target = targets[kf_id]
+            out = self._render(self.map_camera, self.keyframes[kf_id].world_from_cam)
+            loss, parts = mapping_loss(out, target, cfg)
+            gmap.zero_grad()
+            loss.backward()
+            grad_stats.accumulate(out, self.map_camera.width, self.map_camera.height)
+            gmap.step()
+            if kf_id == focus or focus is None:
+                totals["loss"] = parts["loss"]
+                totals["psnr_db"] = psnr(out.color, target.rgb)
+            if cfg.densify_every and (it + 1) % cfg.densify_every == 0 and it + 1 < densify_until:
+                cloned, split = densify(gmap, grad_stats, cfg, self.generator)
+                totals["n_cloned"] += cloned
+                totals["n_split"] += split
+                totals["n_pruned"] += prune(gmap, cfg, None, opacity_threshold=_DENSIFY_MIN_OPACITY)
+                grad_stats = GradientStats(len(gmap))
+            if cfg.opacity_reset_every and gmap.step_count % cfg.opacity_reset_every == 0:
+                reset_opacity(gmap, cfg.opacity_reset_value)
+        totals["n_pruned"] += prune(gmap, cfg)
+        elapsed_ms = (time.perf_counter() - start) * 1e3
+        totals.update(iters=n_iters, ms_per_iter=elapsed_ms / n_iters if n_iters else 0.0)
+        return totals
+
+    def _pick_view(self, it: int, focus: int | None, others: list[int]) -> int:
+        if focus is None:
+            return others[it % len(others)]
+        if not others:
+            return focus
+        draw = torch.rand((), generator=self.generator)
+        if float(draw) < self.config.current_fraction:
+            return focus
+        return others[int(torch.randint(len(others), (), generator=self.generator))]
+
+    # ------------------------------------------------------------------------ pose updates
+    def apply_pose_updates(self, updates: dict[int, np.ndarray]) -> int:
+        """Moves each updated keyframe and the Gaussians anchored to it; returns Gaussians moved.
+
+        Args:
+            updates: ``{kf_id: new world_from_cam}`` (4×4, metres) after BA or loop closure;
+                unknown ids are ignored with a warning.
+        """
+        moved = 0
+        with self._lock:
+            for kf_id, new_pose in updates.items():
+                if kf_id not in self.keyframes:
+                    logger.warning("mapping: pose update for unknown keyframe %s ignored", kf_id)
+                    continue
+                keyframe = self.keyframes[kf_id]
+                new_pose = np.asarray(new_pose, dtype=np.float64)
+                delta = new_pose @ invert(keyframe.world_from_cam)
+                moved += self.gaussian_map.transform_anchored(kf_id, delta)
+                keyframe.world_from_cam = new_pose.copy()
+        return moved
+
+    # -------------------------------------------------------------------------- refinement
+    def refine(self, n_iters: int | None = None) -> dict:
+        """Final refinement over every keyframe (each visited in turn, in a shuffled order).
+
+        Densification runs during the first half; the final prune uses ``prune_opacity``.
+        """
+        with self._lock:
+            n_iters = self.config.refine_iters if n_iters is None else int(n_iters)
+            ids = self.keyframes.ids
+            if not ids or n_iters <= 0:
+                return {"iters": 0, "n_gaussians": len(self.gaussian_map), "ms": 0.0}
+            start = time.perf_counter()
+            order = [ids[i] for i in torch.randperm(len(ids), generator=self.generator).tolist()]
+            stats = self._optimise(order, n_iters, {}, focus=None, densify_until=n_iters // 2)
+            stats.update(n_gaussians=len(self.gaussian_map), ms=(time.perf_counter() - start) * 1e3)
+            return stats
+
+    # ---------------------------------------------------------------------- persistence
+    def save_ply(self, path: str | Path) -> None:
+        """Writes the map as a 3DGS PLY (atomically)."""
+        with self._lock:
+            write_gaussian_ply(path, self.gaussian_map.to_arrays())
+
+    def state_dict(self) -> dict:
+        """Everything needed to resume mapping bit-exactly (``torch.save`` it)."""
+        with self._lock:
+            return {
+                "config": config_to_dict(self.config),
+                "seed": self.seed,
+                "generator": self.generator.get_state(),
+                "map": None if self._map is None else self._map.state_dict(),
+                "keyframes": self.keyframes.state_dict(),
+            }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restores :meth:`state_dict` output (the mapper's own config is kept)."""
+        with self._lock:
+            self.generator.set_state(state["generator"])
+            self.keyframes.load_state_dict(state["keyframes"])
+            if state["map"] is None:
+                self._map = None
+            else:
+                extent = state["map"]["scene_extent_m"]
+                self._map = GaussianMap(learning_rates(self.config), extent, SEMANTIC_DIM)
+                self._map.load_state_dict(state["map"])
