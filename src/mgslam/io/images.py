@@ -61,7 +61,9 @@ def write_depth_png(path: str | Path, depth_m: np.ndarray, depth_scale: float) -
 
 def write_rgb(path: str | Path, rgb: np.ndarray, jpeg_quality: int = 95) -> None:
     """Writes H×W×3 uint8 RGB; the format follows the suffix (.png, .jpg)."""
-    _write_image(path, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
+    is_jpeg = Path(path).suffix.lower() in (".jpg", ".jpeg")
+    params = [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality] if is_jpeg else [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    _write_image(path, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), params)
 
 
 def _write_image(path: str | Path, image: np.ndarray, params: list[int] | None = None) -> None:
