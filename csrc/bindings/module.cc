@@ -11,6 +11,8 @@ namespace nb = nanobind;
 
 void bind_pointcloud(nb::module_& m);
 void bind_optim(nb::module_& m);
+void bind_raster(nb::module_& m);
+namespace mgslam::raster { std::string simd_path(); }
 
 static std::map<std::string, std::string> build_info() {
   std::map<std::string, std::string> info;
@@ -23,6 +25,7 @@ static std::map<std::string, std::string> build_info() {
   info["openmp"] = std::to_string(_OPENMP);
   info["omp_max_threads"] = std::to_string(omp_get_max_threads());
   info["compiler"] = __VERSION__;
+  info["raster_simd"] = mgslam::raster::simd_path();
   return info;
 }
 
@@ -33,4 +36,5 @@ NB_MODULE(_core, m) {
   m.def("get_num_threads", []() { return omp_get_max_threads(); });
   bind_pointcloud(m);
   bind_optim(m);
+  bind_raster(m);
 }

@@ -8,6 +8,7 @@ import logging
 import numpy as np
 import torch
 
+from mgslam.ops.raster import project_gaussians, rasterize_gaussians
 from mgslam.ops.raster_reference import project_reference, rasterize_reference
 from mgslam.render.gaussians import GaussianParams, RenderOutput
 from mgslam.render.pose import exp_se3_torch, rigid_inverse_torch
@@ -26,12 +27,12 @@ def gsplat_available() -> bool:
 def resolve_backend(backend: str, device: torch.device) -> str:
     """The concrete backend ``render`` uses for tensors on ``device``.
 
-    ``auto`` is ``gsplat`` for CUDA tensors when gsplat is installed, else ``torch``.
+    ``auto`` is ``gsplat`` for CUDA tensors when gsplat is installed, else ``cpu`` (the native core).
     """
     if backend not in BACKENDS:
         raise ValueError(f"render backend must be one of {BACKENDS}, got {backend!r}")
     if backend == "auto":
-        return "gsplat" if device.type == "cuda" and gsplat_available() else "torch"
+        return "gsplat" if device.type == "cuda" and gsplat_available() else "cpu"
     if backend == "gsplat" and (device.type != "cuda" or not gsplat_available()):
         raise ValueError(
             "render backend 'gsplat' needs `import gsplat` to work and the Gaussians on a CUDA device"
@@ -104,7 +105,11 @@ def render(
         )
     view = cam_from_world.to(torch.float32)
     intrinsics = (camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height)
-    project, rasterize = (project_reference, rasterize_reference)
+    project, rasterize = (
+        (project_gaussians, rasterize_gaussians)
+        if name == "cpu"
+        else (project_reference, rasterize_reference)
+    )
     means2d, conics, depths, radii = project(
         gaussians.means, gaussians.log_scales, gaussians.quats_xyzw, view, *intrinsics, near_m
     )

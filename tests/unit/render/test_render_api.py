@@ -11,7 +11,7 @@ import torch
 from mgslam.render import GaussianParams, render, resolve_backend
 from mgslam.types import Camera
 
-BACKENDS = ["torch"]
+BACKENDS = ["cpu", "torch"]
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -1,0 +1,445 @@
+// Tile rasteriser: front-to-back blending (forward) and the 3DGS reverse traversal (backward).
+//
+// One OpenMP task per 16x16 tile. A tile gathers its depth-sorted Gaussians into structure-of-
+// arrays scratch, then walks them; each Gaussian touches only the tile rows its alpha >= 1/255
+// ellipse reaches, and a row is one 16-lane vector (one AVX-512 register, two AVX2 registers).
+// The kernels are compiled twice, for AVX2 (the x86-64-v3 baseline) and for AVX-512 with 512-bit
+// vectors, and the wider one is chosen at run time when the CPU has it.
+#include <omp.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "raster/raster.h"
+
+#define MGSLAM_INLINE inline __attribute__((always_inline))
+
+namespace mgslam::raster {
+namespace {
+
+// exp(x) for x <= 0 (Cephes expf: range reduction by ln 2, degree-5 polynomial, ~1 ulp); plain
+// arithmetic so the lane loops vectorise. Inputs below -87 return ~1e-38 (alpha is skipped anyway).
+MGSLAM_INLINE float exp_neg(float x) {
+  x = x > -87.0f ? x : -87.0f;
+  const float fn = std::floor(x * 1.44269504088896341f + 0.5f);
+  float r = x - fn * 0.693359375f;
+  r = r - fn * -2.12194440e-4f;
+  float p = 1.9875691500e-4f;
+  p = p * r + 1.3981999507e-3f;
+  p = p * r + 8.3334519073e-3f;
+  p = p * r + 4.1665795894e-2f;
+  p = p * r + 1.6666665459e-1f;
+  p = p * r + 5.0000001201e-1f;
+  const float y = p * r * r + r + 1.0f;
+  const int32_t bits = (static_cast<int32_t>(fn) + 127) << 23;
+  return y * __builtin_bit_cast(float, bits);
+}
+
+struct Args {
+  const float* means2d;
+  const float* conics;
+  const float* opacities;
+  const float* channels;
+  const float* background;
+  const float* row_extent;
+  int nc;
+  Intrinsics k;
+  TileLists lists;
+  int n_tiles, gx;
+  int64_t max_list;
+  // forward outputs / backward inputs
+  float* image;
+  float* transmittance;
+  int32_t* n_contrib;
+  int32_t* last;
+  // backward
+  const float* grad_image;
+  const float* grad_transmittance;
+  float* frag_grad;  // n_pairs x (6 + nc), Gaussian-major slots
+};
+
+// Per-thread scratch: the tile's Gaussians (SoA) and per-pixel state, allocated once per call.
+struct Scratch {
+  std::vector<float> mx, my, A, B, C, op, col;
+  std::vector<int32_t> rlo, rhi;
+  std::vector<float> pix;  // per-pixel channel planes: nc x 256
+  std::vector<float> acc;  // backward per-Gaussian channel accumulators: nc x 16
+  alignas(64) float T[kTilePixels];
+  alignas(64) float Q[kTilePixels];
+  alignas(64) float Bk[kTilePixels];
+  alignas(64) int32_t done[kTilePixels];
+  alignas(64) int32_t last[kTilePixels];
+  alignas(64) int32_t cnt[kTilePixels];
+  Scratch(int64_t max_list, int nc)
+      : mx(max_list), my(max_list), A(max_list), B(max_list), C(max_list), op(max_list),
+        col(max_list * nc), rlo(max_list), rhi(max_list), pix(static_cast<size_t>(nc) * kTilePixels),
+        acc(static_cast<size_t>(nc) * kTile) {}
+};
+
+struct TileGeom {
+  int x0, y0, rows, cols;
+  int64_t start, count;
+};
+
+MGSLAM_INLINE TileGeom tile_geom(int tile, const Args& a) {
+  TileGeom t;
+  t.x0 = (tile % a.gx) * kTile;
+  t.y0 = (tile / a.gx) * kTile;
+  t.rows = std::min(kTile, a.k.height - t.y0);
+  t.cols = std::min(kTile, a.k.width - t.x0);
+  t.start = a.lists.tile_offsets[tile];
+  t.count = a.lists.tile_offsets[tile + 1] - t.start;
+  return t;
+}
+
+template <int NC>
+MGSLAM_INLINE void gather(const TileGeom& t, const Args& a, Scratch& s) {
+  const int nc = NC > 0 ? NC : a.nc;
+  for (int64_t j = 0; j < t.count; ++j) {
+    const int32_t g = a.lists.tile_gaussians[t.start + j];
+    s.mx[j] = a.means2d[2 * g];
+    s.my[j] = a.means2d[2 * g + 1];
+    s.A[j] = a.conics[3 * g];
+    s.B[j] = a.conics[3 * g + 1];
+    s.C[j] = a.conics[3 * g + 2];
+    s.op[j] = a.opacities[g];
+    for (int c = 0; c < nc; ++c) s.col[j * nc + c] = a.channels[static_cast<int64_t>(g) * nc + c];
+    const float ey = a.row_extent[g];
+    s.rlo[j] = std::max(0, static_cast<int>(std::ceil(s.my[j] - ey)) - t.y0);
+    s.rhi[j] = std::min(t.rows - 1, static_cast<int>(std::floor(s.my[j] + ey)) - t.y0);
+  }
+}
+
+template <int NC>
+MGSLAM_INLINE int64_t forward_tile(int tile, const Args& a, Scratch& s) {
+  const int nc = NC > 0 ? NC : a.nc;
+  const TileGeom t = tile_geom(tile, a);
+  gather<NC>(t, a, s);
+  bool row_live[kTile];
+  int live_rows = 0;
+  for (int r = 0; r < kTile; ++r) {
+    row_live[r] = r < t.rows;
+    live_rows += row_live[r];
+    for (int x = 0; x < kTile; ++x) {
+      const int p = r * kTile + x;
+      s.T[p] = 1.0f;
+      s.done[p] = !(r < t.rows && x < t.cols);
+      s.last[p] = -1;
+      s.cnt[p] = 0;
+    }
+  }
+  std::fill(s.pix.begin(), s.pix.begin() + static_cast<size_t>(nc) * kTilePixels, 0.0f);
+  int64_t frags = 0;
+  const float fx0 = static_cast<float>(t.x0);
+  for (int64_t j = 0; j < t.count && live_rows > 0; ++j) {
+    const float mx = s.mx[j], my = s.my[j], A = s.A[j], B = s.B[j], C = s.C[j], op = s.op[j];
+    const float* col = s.col.data() + j * nc;
+    const int32_t jj = static_cast<int32_t>(j);
+    for (int r = s.rlo[j]; r <= s.rhi[j]; ++r) {
+      if (!row_live[r]) continue;
+      float* T = s.T + r * kTile;
+      int32_t* done = s.done + r * kTile;
+      int32_t* last = s.last + r * kTile;
+      int32_t* cnt = s.cnt + r * kTile;
+      const float dy = my - static_cast<float>(t.y0 + r);
+      const float cdy = 0.5f * C * dy * dy, bdy = B * dy;
+      alignas(64) float w[kTile];
+      int32_t live = 0;
+#pragma omp simd reduction(| : live)
+      for (int x = 0; x < kTile; ++x) {
+        const float dx = mx - (fx0 + static_cast<float>(x));
+        const float power = -0.5f * A * dx * dx - cdy - bdy * dx;
+        const float og = op * exp_neg(power);
+        const float alpha = og < kAlphaMax ? og : kAlphaMax;
+        const bool ok = (alpha >= kAlphaMin) & (power <= 0.0f) & (done[x] == 0);
+        const float t_next = T[x] * (1.0f - alpha);
+        const bool stop = ok & (t_next < kTransmittanceMin);
+        const bool use = ok & !stop;
+        w[x] = use ? alpha * T[x] : 0.0f;
+        T[x] = use ? t_next : T[x];
+        done[x] = done[x] | static_cast<int32_t>(stop);
+        last[x] = use ? jj : last[x];
+        cnt[x] += static_cast<int32_t>(use);
+        live |= static_cast<int32_t>(done[x] == 0);
+      }
+      for (int c = 0; c < nc; ++c) {
+        float* plane = s.pix.data() + c * kTilePixels + r * kTile;
+        const float v = col[c];
+#pragma omp simd
+        for (int x = 0; x < kTile; ++x) plane[x] += w[x] * v;
+      }
+      frags += kTile;
+      if (!live) {
+        row_live[r] = false;
+        --live_rows;
+      }
+    }
+  }
+  const int W = a.k.width;
+  for (int r = 0; r < t.rows; ++r)
+    for (int x = 0; x < t.cols; ++x) {
+      const int p = r * kTile + x;
+      const int64_t pix = static_cast<int64_t>(t.y0 + r) * W + (t.x0 + x);
+      float* out = a.image + pix * nc;
+      for (int c = 0; c < nc; ++c) out[c] = s.pix[c * kTilePixels + p] + s.T[p] * a.background[c];
+      a.transmittance[pix] = s.T[p];
+      a.n_contrib[pix] = s.cnt[p];
+      a.last[pix] = s.last[p];
+    }
+  return frags;
+}
+
+template <int NC>
+MGSLAM_INLINE int64_t backward_tile(int tile, const Args& a, Scratch& s) {
+  const int nc = NC > 0 ? NC : a.nc;
+  const int stride = 6 + nc;
+  const TileGeom t = tile_geom(tile, a);
+  gather<NC>(t, a, s);
+  const int W = a.k.width;
+  int32_t row_max_last[kTile];
+  int32_t max_last = -1;
+  for (int r = 0; r < kTile; ++r) {
+    row_max_last[r] = -1;
+    for (int x = 0; x < kTile; ++x) {
+      const int p = r * kTile + x;
+      const bool inside = r < t.rows && x < t.cols;
+      const int64_t pix = static_cast<int64_t>(t.y0 + r) * W + (t.x0 + x);
+      float dot_bg = 0.0f;
+      for (int c = 0; c < nc; ++c) {
+        const float gch = inside ? a.grad_image[pix * nc + c] : 0.0f;
+        s.pix[c * kTilePixels + p] = gch;
+        dot_bg += gch * a.background[c];
+      }
+      s.T[p] = inside ? a.transmittance[pix] : 1.0f;
+      s.last[p] = inside ? a.last[pix] : -1;
+      s.Q[p] = 0.0f;
+      s.Bk[p] = inside ? (dot_bg + a.grad_transmittance[pix]) * s.T[p] : 0.0f;
+      row_max_last[r] = std::max(row_max_last[r], s.last[p]);
+    }
+    max_last = std::max(max_last, row_max_last[r]);
+  }
+  for (int64_t j = max_last + 1; j < t.count; ++j) {
+    float* out = a.frag_grad + static_cast<int64_t>(a.lists.pair_slots[t.start + j]) * stride;
+    for (int c = 0; c < stride; ++c) out[c] = 0.0f;
+  }
+  int64_t frags = 0;
+  const float fx0 = static_cast<float>(t.x0);
+  float* acc = s.acc.data();
+  for (int64_t j = max_last; j >= 0; --j) {
+    const float mx = s.mx[j], my = s.my[j], A = s.A[j], B = s.B[j], C = s.C[j], op = s.op[j];
+    const float* col = s.col.data() + j * nc;
+    const int32_t jj = static_cast<int32_t>(j);
+    alignas(64) float g_mx[kTile] = {0}, g_my[kTile] = {0}, g_A[kTile] = {0}, g_B[kTile] = {0},
+                      g_C[kTile] = {0}, g_op[kTile] = {0};
+    std::fill(acc, acc + static_cast<size_t>(nc) * kTile, 0.0f);
+    for (int r = s.rlo[j]; r <= s.rhi[j]; ++r) {
+      if (row_max_last[r] < jj) continue;
+      float* T = s.T + r * kTile;
+      float* Q = s.Q + r * kTile;
+      const float* Bk = s.Bk + r * kTile;
+      const int32_t* last = s.last + r * kTile;
+      const float dy = my - static_cast<float>(t.y0 + r);
+      const float cdy = 0.5f * C * dy * dy, bdy = B * dy;
+      alignas(64) float gc[kTile] = {0};
+      for (int c = 0; c < nc; ++c) {
+        const float* plane = s.pix.data() + c * kTilePixels + r * kTile;
+        const float v = col[c];
+#pragma omp simd
+        for (int x = 0; x < kTile; ++x) gc[x] += plane[x] * v;
+      }
+      alignas(64) float wv[kTile];
+#pragma omp simd
+      for (int x = 0; x < kTile; ++x) {
+        const float dx = mx - (fx0 + static_cast<float>(x));
+        const float power = -0.5f * A * dx * dx - cdy - bdy * dx;
+        const float G = exp_neg(power);
+        const float og = op * G;
+        const float alpha = og < kAlphaMax ? og : kAlphaMax;
+        const bool valid = (jj <= last[x]) & (alpha >= kAlphaMin) & (power <= 0.0f);
+        const float inv = 1.0f / (1.0f - alpha);
+        const float t_here = T[x] * inv;
+        const float wt = alpha * t_here;
+        const float d_alpha = t_here * gc[x] - (Q[x] + Bk[x]) * inv;
+        Q[x] = valid ? Q[x] + wt * gc[x] : Q[x];
+        T[x] = valid ? t_here : T[x];
+        wv[x] = valid ? wt : 0.0f;
+        const bool live = valid & (og <= kAlphaMax);
+        const float d_power = live ? og * d_alpha : 0.0f;
+        g_op[x] += live ? G * d_alpha : 0.0f;
+        g_mx[x] -= d_power * (A * dx + B * dy);
+        g_my[x] -= d_power * (B * dx + C * dy);
+        g_A[x] -= 0.5f * d_power * dx * dx;
+        g_B[x] -= d_power * dx * dy;
+        g_C[x] -= 0.5f * d_power * dy * dy;
+      }
+      for (int c = 0; c < nc; ++c) {
+        const float* plane = s.pix.data() + c * kTilePixels + r * kTile;
+        float* ac = acc + c * kTile;
+#pragma omp simd
+        for (int x = 0; x < kTile; ++x) ac[x] += wv[x] * plane[x];
+      }
+      frags += kTile;
+    }
+    float* out = a.frag_grad + static_cast<int64_t>(a.lists.pair_slots[t.start + j]) * stride;
+    float sums[6] = {0, 0, 0, 0, 0, 0};
+    for (int x = 0; x < kTile; ++x) {
+      sums[0] += g_mx[x];
+      sums[1] += g_my[x];
+      sums[2] += g_A[x];
+      sums[3] += g_B[x];
+      sums[4] += g_C[x];
+      sums[5] += g_op[x];
+    }
+    for (int c = 0; c < 6; ++c) out[c] = sums[c];
+    for (int c = 0; c < nc; ++c) {
+      float sc = 0.0f;
+      for (int x = 0; x < kTile; ++x) sc += acc[c * kTile + x];
+      out[6 + c] = sc;
+    }
+  }
+  return frags;
+}
+
+// Channel counts with a specialised kernel: colour + depth, colour + 3 features + depth.
+template <bool Backward>
+MGSLAM_INLINE int64_t tile_dispatch(int tile, const Args& a, Scratch& s) {
+  if constexpr (Backward) {
+    switch (a.nc) {
+      case 4: return backward_tile<4>(tile, a, s);
+      case 7: return backward_tile<7>(tile, a, s);
+      default: return backward_tile<0>(tile, a, s);
+    }
+  } else {
+    switch (a.nc) {
+      case 4: return forward_tile<4>(tile, a, s);
+      case 7: return forward_tile<7>(tile, a, s);
+      default: return forward_tile<0>(tile, a, s);
+    }
+  }
+}
+
+// The parallel tile loop must sit lexically inside each ISA-specific function, so that OpenMP's
+// outlined body inherits its target attribute and the inlined tile kernels are compiled for it.
+#define MGSLAM_DEFINE_TILE_LOOP(NAME, ATTR)                                    \
+  template <bool Backward>                                                     \
+  ATTR int64_t NAME(const Args& a) {                                           \
+    int64_t frags = 0;                                                         \
+    _Pragma("omp parallel reduction(+ : frags)") {                             \
+      Scratch s(a.max_list, a.nc);                                             \
+      _Pragma("omp for schedule(dynamic, 1)") for (int t = 0; t < a.n_tiles; ++t) \
+        frags += tile_dispatch<Backward>(t, a, s);                             \
+    }                                                                          \
+    return frags;                                                              \
+  }
+
+MGSLAM_DEFINE_TILE_LOOP(tile_loop_avx2, )
+#if defined(__x86_64__)
+MGSLAM_DEFINE_TILE_LOOP(tile_loop_avx512,
+                        __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq,avx512cd,"
+                                              "prefer-vector-width=512"))))
+#endif
+
+std::atomic<int> g_forced{0};  // 0 automatic, 1 avx2, 2 avx512
+
+bool use_avx512() {
+#if defined(__x86_64__)
+  const int forced = g_forced.load();
+  if (forced != 0) return forced == 2;
+  static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                          __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq");
+  return has;
+#else
+  return false;
+#endif
+}
+
+template <bool Backward>
+int64_t run_tiles(const Args& a) {
+#if defined(__x86_64__)
+  if (use_avx512()) return tile_loop_avx512<Backward>(a);
+#endif
+  return tile_loop_avx2<Backward>(a);
+}
+
+Args make_args(const float* means2d, const float* conics, const float* opacities, const float* channels,
+               int nc, const float* background, const float* row_extent, const Intrinsics& k,
+               const TileLists& lists) {
+  Args a{};
+  a.means2d = means2d;
+  a.conics = conics;
+  a.opacities = opacities;
+  a.channels = channels;
+  a.background = background;
+  a.row_extent = row_extent;
+  a.nc = nc;
+  a.k = k;
+  a.lists = lists;
+  a.gx = tiles_x(k);
+  a.n_tiles = a.gx * tiles_y(k);
+  a.max_list = 1;
+  for (int t = 0; t < a.n_tiles; ++t)
+    a.max_list = std::max(a.max_list, lists.tile_offsets[t + 1] - lists.tile_offsets[t]);
+  return a;
+}
+
+}  // namespace
+
+int64_t rasterize_forward(int64_t n, const float* means2d, const float* conics, const float* opacities,
+                          const float* channels, int n_channels, const float* background,
+                          const float* row_extent, const Intrinsics& k, const TileLists& lists,
+                          float* image, float* transmittance, int32_t* n_contrib, int32_t* last) {
+  Args a = make_args(means2d, conics, opacities, channels, n_channels, background, row_extent, k, lists);
+  a.image = image;
+  a.transmittance = transmittance;
+  a.n_contrib = n_contrib;
+  a.last = last;
+  return run_tiles<false>(a);
+}
+
+int64_t rasterize_backward(int64_t n, const float* means2d, const float* conics, const float* opacities,
+                           const float* channels, int n_channels, const float* background,
+                           const float* row_extent, const Intrinsics& k, const TileLists& lists,
+                           const float* transmittance, const int32_t* last, const float* grad_image,
+                           const float* grad_transmittance, float* grad_means2d, float* grad_conics,
+                           float* grad_opacities, float* grad_channels) {
+  Args a = make_args(means2d, conics, opacities, channels, n_channels, background, row_extent, k, lists);
+  a.transmittance = const_cast<float*>(transmittance);
+  a.last = const_cast<int32_t*>(last);
+  a.grad_image = grad_image;
+  a.grad_transmittance = grad_transmittance;
+  const int stride = 6 + n_channels;
+  std::vector<float> frag_grad(static_cast<size_t>(lists.n_pairs) * stride);
+  a.frag_grad = frag_grad.data();
+  const int64_t frags = run_tiles<true>(a);
+  // Each Gaussian sums its own slots in a fixed order: no atomics, bitwise reproducible.
+  const int64_t* base = lists.pair_base;
+#pragma omp parallel for schedule(static)
+  for (int64_t g = 0; g < n; ++g) {
+    float sums[6] = {0, 0, 0, 0, 0, 0};
+    float* gch = grad_channels + g * n_channels;
+    for (int c = 0; c < n_channels; ++c) gch[c] = 0.0f;
+    for (int64_t slot = base[g]; slot < base[g + 1]; ++slot) {
+      const float* f = frag_grad.data() + slot * stride;
+      for (int c = 0; c < 6; ++c) sums[c] += f[c];
+      for (int c = 0; c < n_channels; ++c) gch[c] += f[6 + c];
+    }
+    grad_means2d[2 * g] = sums[0];
+    grad_means2d[2 * g + 1] = sums[1];
+    grad_conics[3 * g] = sums[2];
+    grad_conics[3 * g + 1] = sums[3];
+    grad_conics[3 * g + 2] = sums[4];
+    grad_opacities[g] = sums[5];
+  }
+  return frags;
+}
+
+std::string simd_path() { return use_avx512() ? "avx512" : "avx2"; }
+
+void force_simd_path(const std::string& path) {
+  g_forced.store(path == "avx2" ? 1 : path == "avx512" ? 2 : 0);
+}
+
+}  // namespace mgslam::raster
