@@ -1,0 +1,83 @@
+import io
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from mgslam.config.mapping import MappingConfig
+from mgslam.geometry import exp_se3
+from mgslam.io.ply_gaussians import SH_C0, read_gaussian_ply
+from mgslam.mapping import Mapper
+from mgslam.mapping.gaussian_map import PARAM_NAMES
+from mgslam.render import GaussianParams, render
+
+FAST = replace(MappingConfig(), iters_per_keyframe=4, densify_every=2, window_recent=1, window_random=1)
+
+
+def add(mapper, wall, kf_id, x_m):
+    frame = wall.frame(kf_id, wall.pose(x_m))
+    return mapper.add_keyframe(kf_id, frame, frame.world_from_cam)
+
+
+def test_pose_update_moves_the_anchored_gaussians_with_their_keyframe(wall):
+    mapper = Mapper(wall.camera, replace(FAST, iters_per_keyframe=0), seed=0)
+    add(mapper, wall, 0, 0.0)
+    add(mapper, wall, 1, 0.4)  # inserts only where keyframe 0 did not see the wall
+    gmap = mapper.gaussian_map
+    anchors = gmap.anchor_kf.clone()
+    assert set(anchors.tolist()) == {0, 1}
+    before = {name: p.detach().clone() for name, p in gmap.parameters().items()}
+    new_pose = exp_se3(np.array([0.05, -0.02, 0.1, 0.02, -0.03, 0.04])) @ wall.pose(0.4)
+    moved = mapper.apply_pose_updates({1: new_pose, 99: np.eye(4)})
+    assert moved == int((anchors == 1).sum())
+    np.testing.assert_array_equal(mapper.keyframes[1].world_from_cam, new_pose)
+    for name in PARAM_NAMES:
+        assert torch.equal(gmap.parameters()[name][anchors == 0], before[name][anchors == 0]), name
+    assert not torch.equal(gmap.means[anchors == 1], before["means"][anchors == 1])
+    # Seen from its new pose, keyframe 1's own Gaussians look exactly as they did from the old pose.
+    def render_kf1(params, pose):
+        rows = {name: value[anchors == 1].detach() for name, value in params.items()}
+        colors = (rows["sh_dc"] * SH_C0 + 0.5).clamp(0, 1)
+        gaussians = GaussianParams(rows["means"], rows["log_scales"], rows["quats_xyzw"],
+                                   rows["opacity_logits"], colors, rows["semantics"])
+        return render(gaussians, wall.camera, pose)
+
+    old_view = render_kf1(before, wall.pose(0.4))
+    new_view = render_kf1(gmap.parameters(), new_pose)
+    assert float(old_view.alpha.detach().mean()) > 0.1
+    for image in ("color", "depth", "alpha"):  # a fragment may cross the 1/255 alpha cut-off: tiny diffs
+        diff = (getattr(new_view, image) - getattr(old_view, image)).abs().detach()
+        assert float(diff.max()) < 0.01 and float(diff.mean()) < 1e-5, image
+
+
+def test_resume_from_a_checkpoint_gives_the_same_map(wall):
+    full = Mapper(wall.camera, FAST, seed=3)
+    for kf_id, x in enumerate([0.0, 0.1, 0.2]):
+        add(full, wall, kf_id, x)
+    first = Mapper(wall.camera, FAST, seed=3)
+    add(first, wall, 0, 0.0)
+    buffer = io.BytesIO()
+    torch.save(first.state_dict(), buffer)
+    buffer.seek(0)
+    resumed = Mapper(wall.camera, FAST, seed=123)
+    resumed.load_state_dict(torch.load(buffer, weights_only=False))
+    add(resumed, wall, 1, 0.1)
+    add(resumed, wall, 2, 0.2)
+    for name in PARAM_NAMES:
+        assert torch.equal(resumed.gaussian_map.parameters()[name], full.gaussian_map.parameters()[name])
+    assert torch.equal(resumed.gaussian_map.anchor_kf, full.gaussian_map.anchor_kf)
+
+
+def test_save_ply_and_stats(wall, tmp_path):
+    mapper = Mapper(wall.camera, FAST, seed=0)
+    stats = add(mapper, wall, 0, 0.0)
+    assert stats["n_gaussians"] == len(mapper.gaussian_map) > 0
+    assert stats["n_inserted"] == pytest.approx(64 * 48 / 8, rel=0.25)
+    assert stats["iters"] == 4 and stats["ms"] > 0 and np.isfinite(stats["loss"])
+    mapper.save_ply(tmp_path / "map.ply")
+    arrays = read_gaussian_ply(tmp_path / "map.ply")
+    np.testing.assert_array_equal(arrays.means, mapper.gaussian_map.means.detach().numpy())
+    assert mapper.map_nbytes() == mapper.gaussian_map.nbytes()
+    with pytest.raises(ValueError, match="already added"):
+        add(mapper, wall, 0, 0.0)
