@@ -1,0 +1,333 @@
+"""Local mapping: covisibility, landmark culling, duplicate fusion, local BA, keyframe culling.
+
+Runs on its own thread (a queue of new keyframes) or, with ``offline``, synchronously inside
+:meth:`LocalMapper.insert` so that a run is deterministic. The bundle adjustment solve runs with
+the map lock released (the native solver releases the GIL), so tracking continues meanwhile.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from mgslam.config.tracking import TrackingConfig
+from mgslam.features import hamming
+from mgslam.features.matching import project_points
+from mgslam.geometry import invert
+from mgslam.ops.optim import LineObservations, PointObservations, SolverSettings, local_bundle_adjustment
+from mgslam.tracking.map import LINE, POINT, Keyframe, Map
+from mgslam.tracking.observations import orient_segments
+from mgslam.types import Camera
+from mgslam.utils import StageTimer
+
+logger = logging.getLogger(__name__)
+
+#: Hamming distance under which a projected landmark and a keypoint are the same point (fusion).
+FUSE_MAX_HAMMING = 50
+#: Fusion search radius in pixels (times the keypoint's octave scale).
+FUSE_RADIUS_PX = 3.0
+
+
+class LocalMapper:
+    """Processes new keyframes; collects keyframe poses changed by bundle adjustment."""
+
+    def __init__(self, world: Map, camera: Camera, config: TrackingConfig, settings: SolverSettings) -> None:
+        self.map = world
+        self.camera = camera
+        self.config = config
+        self.settings = settings
+        self.timer = StageTimer()
+        self._recent: dict[str, list[int]] = {POINT: [], LINE: []}
+        self._updates: dict[int, np.ndarray] = {}
+        self._updates_lock = threading.Lock()
+        self._queue: queue.Queue[Keyframe | None] = queue.Queue()
+        self._idle = threading.Event()
+        self._idle.set()
+        self._error: BaseException | None = None
+        self._thread: threading.Thread | None = None
+        self.last_process_ms = 0.0
+        if not config.offline:
+            self._thread = threading.Thread(target=self._run, name="mgslam-local-mapping", daemon=True)
+            self._thread.start()
+
+    # ---- public ----
+
+    def insert(self, kf: Keyframe, new_points: np.ndarray, new_lines: np.ndarray) -> None:
+        """Hands over a keyframe and the ids of the landmarks it created."""
+        if self._error is not None:
+            raise self._error
+        if self._thread is None:
+            self.process(kf, new_points, new_lines)
+            return
+        self._idle.clear()
+        self._queue.put((kf, new_points, new_lines))
+
+    @property
+    def idle(self) -> bool:
+        """No keyframe waiting or being processed (always True offline)."""
+        return self._idle.is_set() and self._queue.empty()
+
+    def queued(self) -> int:
+        return self._queue.qsize()
+
+    def wait_idle(self, timeout_s: float | None = None) -> bool:
+        """Blocks until every queued keyframe is processed."""
+        if self._thread is None:
+            return True
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while not self.idle:
+            if self._error is not None:
+                raise self._error
+            remaining = None if deadline is None else deadline - time.monotonic()
+            if remaining is not None and remaining <= 0:
+                return False
+            self._idle.wait(0.01 if remaining is None else min(0.01, remaining))
+        return True
+
+    def pop_pose_updates(self) -> dict[int, np.ndarray]:
+        """``{kf_id: world_from_cam}`` changed by BA or culling since the last call."""
+        with self._updates_lock:
+            out, self._updates = self._updates, {}
+        return out
+
+    def close(self) -> None:
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join()
+            self._thread = None
+        if self._error is not None:
+            raise self._error
+
+    # ---- the work ----
+
+    def _run(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            try:
+                self.process(*item)
+            except BaseException as exc:  # surfaced to the tracking thread on its next insert
+                logger.exception("local mapping failed")
+                self._error = exc
+                return
+            finally:
+                if self._queue.empty():
+                    self._idle.set()
+
+    def process(self, kf: Keyframe, new_points: np.ndarray, new_lines: np.ndarray) -> None:
+        """Runs every local-mapping step for one new keyframe."""
+        t0 = time.perf_counter()
+        self._process(kf, new_points, new_lines)
+        self.last_process_ms = (time.perf_counter() - t0) * 1e3
+        self.timer.add("total", self.last_process_ms)
+
+    def _process(self, kf: Keyframe, new_points: np.ndarray, new_lines: np.ndarray) -> None:
+        with self.timer.stage("covisibility"):
+            self.map.update_covisibility(kf)
+        with self.timer.stage("landmark_culling"):
+            self._recent[POINT].extend(int(i) for i in new_points)
+            self._recent[LINE].extend(int(i) for i in new_lines)
+            self._cull_recent(kf.id)
+        with self.timer.stage("fusion"):
+            self._fuse_into_neighbours(kf)
+            self.map.update_covisibility(kf)
+        with self.timer.stage("local_ba"):
+            self._local_ba(kf)
+        with self.timer.stage("keyframe_culling"):
+            self._cull_keyframes(kf)
+
+    def _cull_recent(self, current_kf: int) -> None:
+        """ORB-SLAM's recent-landmark test: found often enough, and re-observed by another keyframe."""
+        c = self.config
+        with self.map.lock:
+            for kind, recent in self._recent.items():
+                table = self.map.table(kind)
+                keep = []
+                for lm in recent:
+                    if not table.alive[lm]:
+                        continue
+                    age = current_kf - int(table.first_kf[lm])
+                    if table.found_ratio(np.array([lm]))[0] < c.landmark_min_found_ratio or (
+                        age >= 2 and len(table.observations[lm]) < 2
+                    ):
+                        self.map.kill_landmark(kind, lm)
+                    elif age < 3:
+                        keep.append(lm)
+                self._recent[kind] = keep
+
+    def _fuse_into_neighbours(self, kf: Keyframe) -> None:
+        """Projects the keyframe's points into its neighbours: fuses duplicates, adds observations."""
+        scale = kf.features.point_scale_factors.astype(np.float64)
+        with self.map.lock:
+            table = self.map.points
+            mine = kf.point_lm[kf.point_lm >= 0]
+            mine = mine[table.alive[mine]]
+            for other_id in kf.best_covisible(self.config.local_ba_keyframes):
+                other = self.map.keyframes[other_id]
+                if other.bad or len(mine) == 0:
+                    continue
+                uv, z = project_points(table.geometry[mine], other.cam_from_world, self.camera)
+                kp = other.features.points.keypoints_px.astype(np.float64)
+                ok = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < self.camera.width) & (uv[:, 1] >= 0)
+                ok &= uv[:, 1] < self.camera.height
+                cand = np.flatnonzero(ok)
+                if len(cand) == 0:
+                    continue
+                tree = cKDTree(kp)
+                dist, nearest = tree.query(uv[cand], k=1, distance_upper_bound=FUSE_RADIUS_PX * scale[-1])
+                hit = np.isfinite(dist)
+                cand, dist, nearest = cand[hit], dist[hit], nearest[hit]
+                within = dist <= FUSE_RADIUS_PX * scale[other.features.points.octave[nearest]]
+                cand, nearest = cand[within], nearest[within]
+                if len(cand) == 0:
+                    continue
+                lm = mine[cand]
+                d = hamming(table.descriptors[lm], other.features.points.descriptors[nearest])
+                for lm_i, kp_i, good in zip(lm, nearest, d <= FUSE_MAX_HAMMING, strict=True):
+                    if not good or not table.alive[lm_i] or other.id in table.observations[lm_i]:
+                        continue
+                    existing = int(other.point_lm[kp_i])
+                    if existing < 0:
+                        self.map.add_observation(POINT, int(lm_i), other, int(kp_i))
+                    elif existing != lm_i and table.alive[existing]:
+                        # Keep the landmark with more observations.
+                        keep, drop = (
+                            (existing, int(lm_i))
+                            if len(table.observations[existing]) >= len(table.observations[lm_i])
+                            else (int(lm_i), existing)
+                        )
+                        self.map.replace_landmark(POINT, drop, keep)
+
+    def _local_ba(self, kf: Keyframe) -> None:
+        c = self.config
+        with self.map.lock:
+            local = [kf] + [self.map.keyframes[k] for k in kf.best_covisible(c.local_ba_keyframes)]
+            local = [k for k in local if not k.bad]
+            if len(self.map.keyframes) < 2 or (len(local) < 2 and not kf.covisible):
+                return
+            local_ids = {k.id for k in local}
+            pts = np.unique(np.concatenate([k.point_lm[k.point_lm >= 0] for k in local]))
+            pts = pts[self.map.points.alive[pts]]
+            lns = np.unique(np.concatenate([k.line_lm[k.line_lm >= 0] for k in local]))
+            lns = lns[self.map.lines.alive[lns]]
+            shared: dict[int, int] = {}
+            for kind, ids in ((POINT, pts), (LINE, lns)):
+                table = self.map.table(kind)
+                for lm in ids:
+                    for k in table.observations[lm]:
+                        if k not in local_ids:
+                            shared[k] = shared.get(k, 0) + 1
+            fixed_ids = [
+                k for k, _ in sorted(shared.items(), key=lambda kv: -kv[1])[: c.local_ba_fixed_keyframes]
+            ]
+            fixed_ids = [k for k in fixed_ids if not self.map.keyframes[k].bad]
+            frames = local + [self.map.keyframes[k] for k in fixed_ids]
+            fixed = np.array([False] * len(local) + [True] * len(fixed_ids))
+            # The first keyframe anchors the gauge; else the oldest local keyframe does.
+            for i, f in enumerate(frames):
+                if f.id == 0:
+                    fixed[i] = True
+            if not fixed.any():
+                fixed[int(np.argmin([f.id for f in frames]))] = True
+            slot = {f.id: i for i, f in enumerate(frames)}
+            poses = np.array([f.cam_from_world for f in frames])
+            p_rows, p_idx, p_kf = self._gather(POINT, pts, slot, frames)
+            l_rows, l_idx, l_kf = self._gather(LINE, lns, slot, frames)
+            point_geometry = self.map.points.geometry[pts].copy()
+            line_geometry = self.map.lines.geometry[lns].copy()
+            obs = PointObservations(
+                np.array([frames[s].obs.point_obs[i] for s, i in p_rows]).reshape(-1, 3),
+                np.array([frames[s].obs.point_info[i] for s, i in p_rows]).reshape(-1),
+                p_idx,
+            )
+            l2d = np.array([frames[s].obs.line_2d[i] for s, i in l_rows]).reshape(-1, 3)
+            l3d = np.array([frames[s].obs.line_3d[i] for s, i in l_rows]).reshape(-1, 6)
+            for s in range(len(frames)):
+                rows = l_idx[:, 0] == s
+                if rows.any():
+                    l3d[rows] = orient_segments(l3d[rows], line_geometry[l_idx[rows, 1]], poses[s])
+            lobs = LineObservations(
+                l2d,
+                np.array([frames[s].obs.line_info_2d[i] for s, i in l_rows]).reshape(-1),
+                l3d,
+                np.array([frames[s].obs.line_info_3d[i] for s, i in l_rows]).reshape(-1),
+                l_idx,
+            )
+        if len(obs.obs) == 0:
+            return
+        new_poses, new_pts, new_lns, result = local_bundle_adjustment(
+            self.settings, poses, fixed, point_geometry, obs, line_geometry, lobs
+        )
+        with self.map.lock:
+            updates = {}
+            for i, f in enumerate(frames):
+                if not fixed[i] and not f.bad:
+                    f.cam_from_world = new_poses[i]
+                    updates[f.id] = invert(new_poses[i])
+            alive_p = self.map.points.alive[pts]
+            self.map.points.geometry[pts[alive_p]] = new_pts[alive_p]
+            alive_l = self.map.lines.alive[lns]
+            self.map.lines.geometry[lns[alive_l]] = new_lns[alive_l]
+            for kind, inlier, idx, kfs, ids in (
+                (POINT, result.point_inlier, p_idx, p_kf, pts),
+                (LINE, result.line_inlier, l_idx, l_kf, lns),
+            ):
+                for row in np.flatnonzero(~inlier):
+                    lm = int(ids[idx[row, 1]])
+                    if self.map.table(kind).alive[lm]:
+                        self.map.erase_observation(kind, lm, kfs[row])
+                        if not self.map.table(kind).observations[lm]:
+                            self.map.kill_landmark(kind, lm)
+        with self._updates_lock:
+            self._updates.update(updates)
+        logger.debug("local BA kf %d: %d poses, %s", kf.id, len(frames), result.stats)
+
+    def _gather(self, kind: str, ids: np.ndarray, slot: dict[int, int], frames: list[Keyframe]):
+        """Observation rows (frame slot, feature index), index pairs (slot, landmark row), keyframes."""
+        table = self.map.table(kind)
+        rows, idx, kfs = [], [], []
+        for j, lm in enumerate(ids):
+            for k, feat in table.observations[lm].items():
+                s = slot.get(k)
+                if s is None:
+                    continue
+                rows.append((s, feat))
+                idx.append((s, j))
+                kfs.append(frames[s])
+        return rows, np.array(idx, np.int32).reshape(-1, 2), kfs
+
+    def _cull_keyframes(self, kf: Keyframe) -> None:
+        """Removes covisible keyframes whose points are 90% seen by 3 other keyframes at similar scale."""
+        c = self.config
+        with self.map.lock:
+            table = self.map.points
+            for other_id in kf.best_covisible(c.local_ba_keyframes):
+                other = self.map.keyframes[other_id]
+                if other.bad or other.id == 0:
+                    continue
+                mapped = np.flatnonzero(other.point_lm >= 0)
+                mapped = mapped[table.alive[other.point_lm[mapped]]]
+                if len(mapped) == 0:
+                    continue
+                octave = other.features.points.octave
+                redundant = 0
+                for i in mapped:
+                    lm = int(other.point_lm[i])
+                    seen = 0
+                    for k, feat in table.observations[lm].items():
+                        if k == other.id:
+                            continue
+                        if self.map.keyframes[k].features.points.octave[feat] <= octave[i] + 1:
+                            seen += 1
+                            if seen >= c.kf_cull_observers:
+                                redundant += 1
+                                break
+                if redundant > c.kf_cull_redundancy * len(mapped):
+                    self.map.remove_keyframe(other)
+                    logger.debug("culled keyframe %d (%d/%d redundant)", other.id, redundant, len(mapped))

@@ -1,0 +1,707 @@
+"""Frame-to-map tracking with points and lines (paper §III-A; ORB-SLAM2 RGB-D structure).
+
+Per frame: extract features; predict the pose with a constant-velocity model and search the last
+frame's landmarks by projection (falling back to descriptor matching against the reference
+keyframe, then to relocalisation); optimise the pose; search the local map (landmarks of the
+covisible keyframes) and optimise again; decide on a keyframe. Frames without valid depth or with
+a black image are marked lost without being tracked; tracking resumes on the next good frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from mgslam.config.tracking import TrackingConfig
+from mgslam.errors import ConfigError
+from mgslam.features import (
+    Extractor,
+    FrameFeatures,
+    match_lines,
+    match_points,
+    search_lines_by_projection,
+    search_points_by_projection,
+)
+from mgslam.features.matching import project_points
+from mgslam.geometry import exp_se3, invert, log_se3, transform_points
+from mgslam.ops.optim import optimize_pose
+from mgslam.tracking.local_mapping import LocalMapper
+from mgslam.tracking.map import LINE, POINT, Keyframe, Map
+from mgslam.tracking.observations import (
+    FrameObservations,
+    close_depth_m,
+    frame_observations,
+    line_rows,
+    point_rows,
+    solver_settings,
+)
+from mgslam.types import Camera, Frame
+from mgslam.utils import StageTimer
+
+logger = logging.getLogger(__name__)
+
+STATE_OK, STATE_LOST, STATE_INIT = "ok", "lost", "init"
+#: The motion model is not used across more than this many frames since the last tracked one.
+MAX_MOTION_GAP = 5
+
+
+@dataclass
+class TrackResult:
+    """What :meth:`Tracker.track` returns for one frame.
+
+    Attributes:
+        world_from_cam: 4×4 float64 pose estimate (for a lost frame: the motion-model prediction).
+        state: ``"init"`` (map created on this frame), ``"ok"`` or ``"lost"``.
+        n_point_inliers, n_line_inliers: inlier correspondences of the final pose optimisation.
+        is_keyframe: a keyframe was made from this frame; keyframe_id: its id, else None.
+        timings_ms: wall-clock per stage of this frame (``extract``, ``track``, ``local_map``,
+            ``keyframe``, ``total``; ``local_mapping`` when it ran synchronously).
+    """
+
+    world_from_cam: np.ndarray
+    state: str
+    n_point_inliers: int = 0
+    n_line_inliers: int = 0
+    is_keyframe: bool = False
+    keyframe_id: int | None = None
+    timings_ms: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class KeyframeInfo:
+    """A keyframe as the pipeline sees it: id, timestamp (s), frame index and current pose."""
+
+    id: int
+    timestamp: float
+    frame_index: int
+    world_from_cam: np.ndarray
+
+
+@dataclass
+class _Current:
+    index: int
+    timestamp: float
+    features: FrameFeatures
+    obs: FrameObservations
+    point_lm: np.ndarray
+    line_lm: np.ndarray
+    cam_from_world: np.ndarray
+
+
+class Tracker:
+    """RGB-D point + line tracker with local mapping; see the module docstring.
+
+    Args:
+        camera: pinhole intrinsics of the (undistorted) frames.
+        config: tracking configuration (``config.offline`` runs local mapping synchronously).
+    """
+
+    def __init__(self, camera: Camera, config: TrackingConfig | None = None) -> None:
+        if camera.distortion is not None:
+            raise ConfigError(
+                "Tracker: the camera has lens distortion; undistort the frames first (open_sequence does)"
+            )
+        self.camera = camera
+        self.config = config or TrackingConfig()
+        self.map = Map()
+        self.timer = StageTimer()
+        self._extractor = Extractor(self.config.features)
+        self._settings = solver_settings(camera, self.config)
+        self._projection_matching = dataclasses.replace(
+            self.config.features.matching, point_max_hamming=self.config.projection_max_hamming
+        )
+        self._mapper = LocalMapper(
+            self.map, camera, self.config, solver_settings(camera, self.config, bundle_adjustment=True)
+        )
+        self._last: _Current | None = None
+        self._velocity: np.ndarray | None = None
+        self._ref_kf: Keyframe | None = None
+        self._last_kf_index = -(10**9)
+        self._last_reloc_index = -(10**9)
+        self._reloc_cursor = 0
+        self._history: list[tuple[float, Keyframe | None, np.ndarray, str]] = []
+        self._closed = False
+
+    # ---- public API ----
+
+    @property
+    def initialised(self) -> bool:
+        return self._ref_kf is not None
+
+    def keyframes(self) -> list[KeyframeInfo]:
+        """Live keyframes with their current (bundle-adjusted) poses, by id."""
+        return [
+            KeyframeInfo(kf.id, kf.timestamp, kf.frame_index, kf.world_from_cam)
+            for kf in sorted(self.map.live_keyframes(), key=lambda k: k.id)
+        ]
+
+    def map_points(self) -> np.ndarray:
+        """N×3 float64 live point landmarks (world, m)."""
+        with self.map.lock:
+            return self.map.points.geometry[self.map.points.alive_ids()].copy()
+
+    def map_lines(self) -> np.ndarray:
+        """M×6 float64 live line landmarks, endpoints ``(P, Q)`` (world, m)."""
+        with self.map.lock:
+            return self.map.lines.geometry[self.map.lines.alive_ids()].copy()
+
+    def pop_pose_updates(self) -> dict[int, np.ndarray]:
+        """``{kf_id: world_from_cam}`` of keyframes moved by local BA since the last call."""
+        return self._mapper.pop_pose_updates()
+
+    def wait_for_mapping(self, timeout_s: float | None = None) -> bool:
+        """Blocks until local mapping has processed every keyframe handed to it."""
+        return self._mapper.wait_idle(timeout_s)
+
+    def trajectory(self) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """Every tracked frame: ``(timestamps N, world_from_cam N×4×4, states N)``.
+
+        Tracked frames are stored relative to their reference keyframe (ORB-SLAM), so poses
+        reflect the keyframes' latest bundle adjustment.
+        """
+        ts, poses, states = [], [], []
+        with self.map.lock:
+            for timestamp, ref, pose, state in self._history:
+                cam_from_world = pose @ ref.cam_from_world if ref is not None else pose
+                ts.append(timestamp)
+                poses.append(invert(cam_from_world))
+                states.append(state)
+        return np.asarray(ts, np.float64), np.asarray(poses).reshape(-1, 4, 4), states
+
+    def timing_summary(self) -> dict[str, dict[str, float]]:
+        """Per-stage timing statistics of tracking and of local mapping (``mapping/...``)."""
+        out = self.timer.summary()
+        out.update({f"mapping/{k}": v for k, v in self._mapper.timer.summary().items()})
+        return out
+
+    def close(self) -> None:
+        """Joins the local-mapping thread and releases the feature extractor."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._mapper.close()
+        finally:
+            self._extractor.close()
+
+    def __enter__(self) -> Tracker:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ---- per frame ----
+
+    def track(self, frame: Frame) -> TrackResult:
+        """Tracks one frame and returns its pose estimate and state."""
+        t0 = time.perf_counter()
+        timings: dict[str, float] = {}
+        reason = self._unusable(frame)
+        if reason is not None:
+            logger.info("frame %d marked lost: %s", frame.index, reason)
+            return self._lost(frame, timings, t0)
+        with self.timer.stage("extract"):
+            features = self._extractor.extract(frame.rgb, frame.depth, self.camera)
+        timings["extract"] = self.timer.last_ms("extract")
+        cur = _Current(
+            frame.index,
+            float(frame.timestamp),
+            features,
+            frame_observations(features, self.camera, self.config),
+            np.full(len(features.points), -1, np.int64),
+            np.full(len(features.lines), -1, np.int64),
+            np.eye(4),
+        )
+        if not self.initialised:
+            if not self._initialise(cur):
+                return self._lost(frame, timings, t0)
+            kf = self._ref_kf
+            timings["total"] = (time.perf_counter() - t0) * 1e3
+            self._history.append((cur.timestamp, kf, np.eye(4), STATE_INIT))
+            return TrackResult(
+                kf.world_from_cam,
+                STATE_INIT,
+                int((cur.point_lm >= 0).sum()),
+                int((cur.line_lm >= 0).sum()),
+                True,
+                kf.id,
+                timings,
+            )
+
+        with self.timer.stage("track"):
+            ok = self._track_initial(cur)
+        timings["track"] = self.timer.last_ms("track")
+        n_p = n_l = 0
+        if ok:
+            with self.timer.stage("local_map"):
+                n_p, n_l = self._track_local_map(cur)
+            timings["local_map"] = self.timer.last_ms("local_map")
+            recently_relocalised = cur.index - self._last_reloc_index < self.config.kf_max_frames
+            needed = (
+                self.config.min_relocalisation_inliers
+                if recently_relocalised
+                else self.config.min_local_map_inliers
+            )
+            ok = n_p + n_l >= needed
+        if not ok:
+            return self._lost(frame, timings, t0)
+
+        self._update_motion(cur)
+        kf = None
+        with self.timer.stage("keyframe"):
+            if self._need_keyframe(cur, n_p + n_l):
+                kf = self._insert_keyframe(cur)
+        timings["keyframe"] = self.timer.last_ms("keyframe")
+        if kf is not None and self.config.offline:
+            timings["local_mapping"] = self._mapper.last_process_ms
+        self._last = cur
+        ref = self._ref_kf
+        self._history.append((cur.timestamp, ref, cur.cam_from_world @ ref.world_from_cam, STATE_OK))
+        timings["total"] = (time.perf_counter() - t0) * 1e3
+        self.timer.add("total", timings["total"])
+        return TrackResult(
+            invert(cur.cam_from_world),
+            STATE_OK,
+            n_p,
+            n_l,
+            kf is not None,
+            None if kf is None else kf.id,
+            timings,
+        )
+
+    def _unusable(self, frame: Frame) -> str | None:
+        depth = np.asarray(frame.depth)
+        rgb = np.asarray(frame.rgb)
+        if depth.size == 0 or rgb.size == 0:
+            return "empty image"
+        valid = np.count_nonzero(np.isfinite(depth) & (depth > 0)) / depth.size
+        if valid < self.config.min_valid_depth_fraction:
+            return f"only {100 * valid:.1f}% valid depth"
+        if float(rgb[::4, ::4].std()) < self.config.min_image_std:
+            return "black (uniform) image"
+        return None
+
+    def _predicted(self, index: int) -> np.ndarray | None:
+        """cam_from_world predicted for frame ``index`` from the last tracked frame."""
+        if self._last is None:
+            return None
+        gap = index - self._last.index
+        if self._velocity is None or gap > MAX_MOTION_GAP or gap < 1:
+            return self._last.cam_from_world.copy()
+        step = self._velocity if gap == 1 else exp_se3(gap * log_se3(self._velocity))
+        return step @ self._last.cam_from_world
+
+    def _lost(self, frame: Frame, timings: dict, t0: float) -> TrackResult:
+        predicted = self._predicted(frame.index)
+        cam_from_world = predicted if predicted is not None else np.eye(4)
+        self._history.append((float(frame.timestamp), None, cam_from_world, STATE_LOST))
+        timings["total"] = (time.perf_counter() - t0) * 1e3
+        return TrackResult(invert(cam_from_world), STATE_LOST, timings=timings)
+
+    def _update_motion(self, cur: _Current) -> None:
+        if (
+            self._last is None
+            or cur.index - self._last.index > MAX_MOTION_GAP
+            or cur.index <= self._last.index
+        ):
+            self._velocity = None
+            return
+        delta = cur.cam_from_world @ invert(self._last.cam_from_world)
+        gap = cur.index - self._last.index
+        self._velocity = delta if gap == 1 else exp_se3(log_se3(delta) / gap)
+
+    # ---- initialisation and keyframes ----
+
+    def _initialise(self, cur: _Current) -> bool:
+        pts = cur.features.points
+        usable = pts.has_depth & (pts.depth_m < self.config.max_depth_m)
+        if int(usable.sum()) < self.config.min_init_points:
+            logger.info(
+                "frame %d: %d points with depth, waiting for %d",
+                cur.index,
+                usable.sum(),
+                self.config.min_init_points,
+            )
+            return False
+        cur.cam_from_world = np.eye(4)
+        self._insert_keyframe(cur, initial=True)
+        self._last = cur
+        logger.info(
+            "map initialised on frame %d with %d points, %d lines",
+            cur.index,
+            int((cur.point_lm >= 0).sum()),
+            int((cur.line_lm >= 0).sum()),
+        )
+        return True
+
+    def _need_keyframe(self, cur: _Current, n_inliers: int) -> bool:
+        """ORB-SLAM2's RGB-D keyframe policy (points and lines count alike)."""
+        c = self.config
+        since = cur.index - self._last_kf_index
+        n_kfs = len(self.map.keyframes)
+        if since < c.kf_min_frames:
+            return False
+        if cur.index - self._last_reloc_index < c.kf_max_frames and n_kfs > c.kf_max_frames:
+            return False
+        # ORB-SLAM2 counts an RGB-D observation twice and asks for 2 (3 beyond two keyframes):
+        # with few keyframes every landmark counts, later those seen by two keyframes.
+        min_obs = 2 if n_kfs > 2 else 1
+        ref = self._ref_kf
+        with self.map.lock:
+            ref_matches = 0
+            for kind, lms in ((POINT, ref.point_lm), (LINE, ref.line_lm)):
+                table = self.map.table(kind)
+                for lm in lms[lms >= 0]:
+                    if table.alive[lm] and len(table.observations[lm]) >= min_obs:
+                        ref_matches += 1
+        depth = cur.features.points.depth_m
+        close = (depth > 0) & (depth < close_depth_m(c))
+        tracked_close = int((close & (cur.point_lm >= 0)).sum())
+        untracked_close = int((close & (cur.point_lm < 0)).sum())
+        need_close = tracked_close < c.kf_close_tracked and untracked_close > c.kf_close_untracked
+        th_ref = 0.4 if n_kfs < 2 else c.kf_ref_ratio
+        c1a = since >= c.kf_max_frames
+        c1b = self._mapper.idle
+        c1c = n_inliers < 0.25 * ref_matches or need_close
+        c2 = (n_inliers < th_ref * ref_matches or need_close) and n_inliers > 15
+        if not c2 or not (c1a or c1b or c1c):
+            return False
+        return self._mapper.idle or self._mapper.queued() < 3
+
+    def _insert_keyframe(self, cur: _Current, initial: bool = False) -> Keyframe:
+        c = self.config
+        pts = cur.features.points
+        lines = cur.features.lines
+        world_from_cam = invert(cur.cam_from_world)
+        centre = world_from_cam[:3, 3]
+        with self.map.lock:
+            kf = Keyframe(
+                self.map.new_keyframe_id(),
+                cur.index,
+                cur.timestamp,
+                cur.cam_from_world.copy(),
+                cur.features,
+                cur.obs,
+                cur.point_lm.copy(),
+                cur.line_lm.copy(),
+            )
+            self.map.add_keyframe(kf)
+            for kind, lms in ((POINT, kf.point_lm), (LINE, kf.line_lm)):
+                table = self.map.table(kind)
+                for i in np.flatnonzero(lms >= 0):
+                    lm = int(lms[i])
+                    if table.alive[lm]:
+                        table.observations[lm][kf.id] = int(i)
+                    else:
+                        lms[i] = -1
+            # New points from depth, closest first.
+            cand = np.flatnonzero((kf.point_lm < 0) & pts.has_depth & (pts.depth_m < c.max_depth_m))
+            cand = cand[np.argsort(pts.depth_m[cand], kind="stable")][: c.new_points_per_keyframe]
+            x = transform_points(world_from_cam, pts.points_in_cam[cand].astype(np.float64))
+            dist = np.linalg.norm(x - centre, axis=1)
+            scale = cur.features.point_scale_factors.astype(np.float64)[pts.octave[cand]]
+            new_points = self.map.points.add(
+                x,
+                pts.descriptors[cand],
+                kf.id,
+                cand,
+                dist * scale,
+                (x - centre) / np.maximum(dist, 1e-9)[:, None],
+            )
+            kf.point_lm[cand] = new_points
+            cur.point_lm[cand] = new_points
+            # New lines from their 3D fit.
+            lcand = np.flatnonzero((kf.line_lm < 0) & lines.valid_3d)
+            ends = lines.endpoints_in_cam[lcand].astype(np.float64)
+            ends_w = np.concatenate(
+                [
+                    transform_points(world_from_cam, ends[:, :3]),
+                    transform_points(world_from_cam, ends[:, 3:]),
+                ],
+                axis=1,
+            )
+            mid = 0.5 * (ends_w[:, :3] + ends_w[:, 3:])
+            ldist = np.linalg.norm(mid - centre, axis=1)
+            lscale = cur.features.line_scale_factors.astype(np.float64)[lines.octave[lcand]]
+            new_lines = self.map.lines.add(
+                ends_w,
+                lines.descriptors[lcand],
+                kf.id,
+                lcand,
+                ldist * lscale,
+                (mid - centre) / np.maximum(ldist, 1e-9)[:, None],
+            )
+            kf.line_lm[lcand] = new_lines
+            cur.line_lm[lcand] = new_lines
+        self._ref_kf = kf
+        self._last_kf_index = cur.index
+        self._mapper.insert(kf, new_points, new_lines)
+        return kf
+
+    # ---- pose estimation ----
+
+    def _optimise(self, cur: _Current, start: np.ndarray) -> tuple[int, int]:
+        """Pose optimisation over the current associations; drops outliers; returns inlier counts."""
+        pi = np.flatnonzero(cur.point_lm >= 0)
+        li = np.flatnonzero(cur.line_lm >= 0)
+        with self.map.lock:
+            pts = self.map.points.geometry[cur.point_lm[pi]].copy()
+            lns = self.map.lines.geometry[cur.line_lm[li]].copy()
+        pose, result = optimize_pose(
+            self._settings, start, pts, point_rows(cur.obs, pi), lns, line_rows(cur.obs, li, lns, start)
+        )
+        cur.point_lm[pi[~result.point_inlier]] = -1
+        cur.line_lm[li[~result.line_inlier]] = -1
+        cur.cam_from_world = pose
+        return int(result.point_inlier.sum()), int(result.line_inlier.sum())
+
+    def _track_initial(self, cur: _Current) -> bool:
+        """Motion model, else reference keyframe, else relocalisation; sets associations and pose."""
+        if (
+            self._last is not None
+            and self._velocity is not None
+            and cur.index - self._last.index <= MAX_MOTION_GAP
+        ):
+            if self._track_motion_model(cur):
+                return True
+        if self._last is not None and cur.index - self._last.index <= MAX_MOTION_GAP:
+            cur.point_lm[:] = -1
+            cur.line_lm[:] = -1
+            if self._track_reference_keyframe(cur):
+                return True
+        cur.point_lm[:] = -1
+        cur.line_lm[:] = -1
+        ok = self._relocalise(cur)
+        if ok:
+            self._last_reloc_index = cur.index
+            self._velocity = None
+        logger.debug("frame %d: relocalisation %s", cur.index, "succeeded" if ok else "failed")
+        return ok
+
+    def _track_motion_model(self, cur: _Current) -> bool:
+        c = self.config
+        last = self._last
+        predicted = self._predicted(cur.index)
+        sel = np.flatnonzero(last.point_lm >= 0)
+        with self.map.lock:
+            alive = self.map.points.alive[last.point_lm[sel]]
+            sel = sel[alive]
+            lms = last.point_lm[sel]
+            geometry = self.map.points.geometry[lms].copy()
+            desc = self.map.points.descriptors[lms].copy()
+            lsel = np.flatnonzero(last.line_lm >= 0)
+            lsel = lsel[self.map.lines.alive[last.line_lm[lsel]]]
+            llms = last.line_lm[lsel]
+            lgeometry = self.map.lines.geometry[llms].copy()
+            ldesc = self.map.lines.descriptors[llms].copy()
+        pf = cur.features.points
+        for radius in (c.motion_radius_px, 2 * c.motion_radius_px):
+            m = search_points_by_projection(
+                pf,
+                geometry,
+                desc,
+                predicted,
+                self.camera,
+                radius,
+                landmark_octave=last.features.points.octave[sel],
+                octave_window=1,
+                scale_factors=cur.features.point_scale_factors,
+                landmark_angle_deg=last.features.points.angle_deg[sel],
+                config=self._projection_matching,
+            )
+            if len(m) >= c.min_motion_matches:
+                break
+        lm_matches = search_lines_by_projection(
+            cur.features.lines,
+            lgeometry,
+            ldesc,
+            predicted,
+            self.camera,
+            c.line_radius_px,
+            config=c.features.matching,
+        )
+        if len(m) + len(lm_matches) < c.min_motion_matches:
+            return False
+        cur.point_lm[m.index_b] = lms[m.index_a]
+        cur.line_lm[lm_matches.index_b] = llms[lm_matches.index_a]
+        n_p, n_l = self._optimise(cur, predicted)
+        return n_p + n_l >= c.min_pose_inliers
+
+    def _track_reference_keyframe(self, cur: _Current) -> bool:
+        c = self.config
+        kf = self._ref_kf
+        with self.map.lock:
+            sel = np.flatnonzero(kf.point_lm >= 0)
+            sel = sel[self.map.points.alive[kf.point_lm[sel]]]
+            lsel = np.flatnonzero(kf.line_lm >= 0)
+            lsel = lsel[self.map.lines.alive[kf.line_lm[lsel]]]
+            lms, llms = kf.point_lm[sel].copy(), kf.line_lm[lsel].copy()
+        kp = kf.features.points
+        m = match_points(
+            kp.descriptors[sel],
+            cur.features.points.descriptors,
+            angle_a_deg=kp.angle_deg[sel],
+            angle_b_deg=cur.features.points.angle_deg,
+            config=c.features.matching,
+        )
+        ml = match_lines(kf.features.lines.subset(lsel), cur.features.lines, config=c.features.matching)
+        if len(m) + len(ml) < c.min_reference_matches:
+            return False
+        cur.point_lm[m.index_b] = lms[m.index_a]
+        cur.line_lm[ml.index_b] = llms[ml.index_a]
+        n_p, n_l = self._optimise(cur, self._last.cam_from_world)
+        return n_p + n_l >= c.min_pose_inliers
+
+    def _relocalise(self, cur: _Current) -> bool:
+        """Brute-force descriptor matching against keyframes, EPnP-RANSAC, pose optimisation."""
+        c = self.config
+        kfs = sorted(self.map.live_keyframes(), key=lambda k: -k.id)
+        if not kfs:
+            return False
+        n = min(c.relocalisation_candidates, len(kfs))
+        start = self._reloc_cursor % len(kfs)
+        self._reloc_cursor += n
+        pf = cur.features.points
+        for kf in (kfs + kfs)[start : start + n]:
+            with self.map.lock:
+                sel = np.flatnonzero(kf.point_lm >= 0)
+                sel = sel[self.map.points.alive[kf.point_lm[sel]]]
+                lms = kf.point_lm[sel].copy()
+                geometry = self.map.points.geometry[lms].copy()
+            kp = kf.features.points
+            m = match_points(
+                kp.descriptors[sel],
+                pf.descriptors,
+                angle_a_deg=kp.angle_deg[sel],
+                angle_b_deg=pf.angle_deg,
+                config=c.features.matching,
+            )
+            if len(m) < c.min_reference_matches:
+                continue
+            ok, rvec, tvec, inliers = cv2.solvePnPRansac(
+                geometry[m.index_a],
+                pf.keypoints_px[m.index_b].astype(np.float64),
+                self.camera.K,
+                None,
+                iterationsCount=200,
+                reprojectionError=5.0,
+                confidence=0.99,
+                flags=cv2.SOLVEPNP_EPNP,
+            )
+            if not ok or inliers is None or len(inliers) < c.min_pose_inliers:
+                continue
+            inliers = inliers.reshape(-1)
+            start_pose = np.eye(4)
+            start_pose[:3, :3] = cv2.Rodrigues(rvec)[0]
+            start_pose[:3, 3] = tvec.reshape(3)
+            cur.point_lm[:] = -1
+            cur.point_lm[m.index_b[inliers]] = lms[m.index_a[inliers]]
+            n_p, _ = self._optimise(cur, start_pose)
+            if n_p >= c.min_reference_matches:
+                self._ref_kf = kf
+                logger.info("frame %d relocalised against keyframe %d (%d inliers)", cur.index, kf.id, n_p)
+                return True
+        return False
+
+    def _local_keyframes(self, cur: _Current) -> list[Keyframe]:
+        """Keyframes observing the current landmarks, then their best covisible neighbours."""
+        c = self.config
+        counts: dict[int, int] = {}
+        with self.map.lock:
+            for kind, lms in ((POINT, cur.point_lm), (LINE, cur.line_lm)):
+                table = self.map.table(kind)
+                for lm in lms[lms >= 0]:
+                    for k in table.observations[lm]:
+                        counts[k] = counts.get(k, 0) + 1
+            ordered = [k for k, _ in sorted(counts.items(), key=lambda kv: (-kv[1], -kv[0]))]
+            ordered = [k for k in ordered if not self.map.keyframes[k].bad][: c.local_keyframes]
+            local = list(ordered)
+            seen = set(local)
+            for k in ordered:
+                if len(local) >= c.local_keyframes:
+                    break
+                for n in self.map.keyframes[k].best_covisible(c.covisible_per_keyframe):
+                    if n not in seen and not self.map.keyframes[n].bad:
+                        seen.add(n)
+                        local.append(n)
+            if ordered:
+                best = self.map.keyframes[ordered[0]]
+                self._ref_kf = best
+            return [self.map.keyframes[k] for k in local]
+
+    def _track_local_map(self, cur: _Current) -> tuple[int, int]:
+        c = self.config
+        local = self._local_keyframes(cur)
+        centre = invert(cur.cam_from_world)[:3, 3]
+        scale_factors = cur.features.point_scale_factors.astype(np.float64)
+        with self.map.lock:
+            table = self.map.points
+            lms = np.unique(
+                np.concatenate([k.point_lm[k.point_lm >= 0] for k in local] + [np.zeros(0, np.int64)])
+            )
+            lms = lms[table.alive[lms]]
+            lms = np.setdiff1d(lms, cur.point_lm[cur.point_lm >= 0], assume_unique=True)
+            geometry = table.geometry[lms].copy()
+            desc = table.descriptors[lms].copy()
+            max_d = table.max_distance_m[lms].copy()
+            normal = table.normal[lms].copy()
+            ltable = self.map.lines
+            llms = np.unique(
+                np.concatenate([k.line_lm[k.line_lm >= 0] for k in local] + [np.zeros(0, np.int64)])
+            )
+            llms = llms[ltable.alive[llms]]
+            llms = np.setdiff1d(llms, cur.line_lm[cur.line_lm >= 0], assume_unique=True)
+            lgeometry = ltable.geometry[llms].copy()
+            ldesc = ltable.descriptors[llms].copy()
+        # Points: frustum, scale-invariance range and viewing angle (ORB-SLAM isInFrustum).
+        uv, z = project_points(geometry, cur.cam_from_world, self.camera)
+        offset = geometry - centre
+        dist = np.linalg.norm(offset, axis=1)
+        min_d = max_d / scale_factors[-1]
+        view_cos = np.sum(offset * normal, axis=1) / np.maximum(dist, 1e-9)
+        visible = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] <= self.camera.width - 1) & (uv[:, 1] >= 0)
+        visible &= (uv[:, 1] <= self.camera.height - 1) & (dist >= 0.8 * min_d) & (dist <= 1.2 * max_d)
+        visible &= view_cos >= 0.5
+        vis = np.flatnonzero(visible)
+        with self.map.lock:
+            table.n_visible[lms[vis]] += 1
+        octave = np.ceil(
+            np.log(np.maximum(max_d[vis], 1e-9) / np.maximum(dist[vis], 1e-9)) / np.log(scale_factors[1])
+        )
+        octave = np.clip(octave, 0, len(scale_factors) - 1).astype(np.int32)
+        m = search_points_by_projection(
+            cur.features.points,
+            geometry[vis],
+            desc[vis],
+            cur.cam_from_world,
+            self.camera,
+            c.local_map_radius_px,
+            landmark_octave=octave,
+            octave_window=1,
+            scale_factors=cur.features.point_scale_factors,
+            config=self._projection_matching,
+        )
+        free = cur.point_lm[m.index_b] < 0
+        cur.point_lm[m.index_b[free]] = lms[vis[m.index_a[free]]]
+        if len(llms):
+            ml = search_lines_by_projection(
+                cur.features.lines,
+                lgeometry,
+                ldesc,
+                cur.cam_from_world,
+                self.camera,
+                c.line_radius_px,
+                config=c.features.matching,
+            )
+            lfree = cur.line_lm[ml.index_b] < 0
+            cur.line_lm[ml.index_b[lfree]] = llms[ml.index_a[lfree]]
+        n_p, n_l = self._optimise(cur, cur.cam_from_world)
+        with self.map.lock:
+            found = cur.point_lm[cur.point_lm >= 0]
+            table.n_found[found] += 1
+        return n_p, n_l
