@@ -12,15 +12,15 @@ segments treated as uniformly dense pixel sets (closed-form length-weighted PCA:
 to q has mean (p+q)/2 and scatter (q-p)(q-p)ᵀ/12), its endpoints the extreme projections of the
 pieces' endpoints on that axis. Merging runs in rounds of greedy pairwise merges (closest gap
 first, each segment in at most one merge per round) until nothing merges, so a line broken into
-k pieces is rebuilt in about log2(k) rounds. Descriptors are computed after fusion.
+k pieces is rebuilt in about log2(k) rounds (``max_rounds`` caps them). Descriptors are computed after fusion.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from mgslam.config.features import LineFusionConfig
-from mgslam.features.grid import pairs_within_radius
 
 
 def _geometry(segs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -30,14 +30,14 @@ def _geometry(segs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, length
 
 
-def _candidate_pairs(segs: np.ndarray, max_gap_px: float) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs (i < j) of segments with an endpoint of one within ``max_gap_px`` of the other's."""
+def _candidate_pairs(segs: np.ndarray, radius_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i < j) of segments with an endpoint of one within ``radius_px`` of the other's."""
     n = segs.shape[0]
-    ends = segs.reshape(2 * n, 2)
-    qi, ri = pairs_within_radius(ends, max_gap_px, ends)
-    si, sj = qi // 2, ri // 2
-    keep = si < sj
-    code = np.unique(si[keep] * n + sj[keep])
+    pairs = cKDTree(segs.reshape(2 * n, 2)).query_pairs(radius_px, output_type="ndarray")
+    si, sj = pairs[:, 0] // 2, pairs[:, 1] // 2
+    keep = si != sj
+    lo, hi = np.minimum(si[keep], sj[keep]), np.maximum(si[keep], sj[keep])
+    code = np.unique(lo * n + hi)
     return code // n, code % n
 
 
@@ -100,26 +100,47 @@ def refit(pieces: np.ndarray) -> np.ndarray:
 
 
 def fuse_segments(segs: np.ndarray, config: LineFusionConfig) -> np.ndarray:
-    """Fuses K×4 segments (x0, y0, x1, y1; one image's pixels) → K'×4 float32, K' <= K."""
-    segs = np.asarray(segs, np.float64).reshape(-1, 4)
-    if not config.enabled or segs.shape[0] < 2:
+    """Fuses K×4 segments (x0, y0, x1, y1; one image's pixels) → K'×4 float32, K' <= K.
+
+    Candidate pairs come once from a k-d tree over the endpoints (a merged segment's endpoints are
+    its pieces' extreme endpoints moved by at most the perpendicular tolerance, so it inherits its
+    pieces' candidates). After the first round only pairs touching a segment that just changed are
+    re-tested: every other pair was tested on the same geometry already.
+    """
+    segs = np.array(segs, np.float64).reshape(-1, 4)
+    n = segs.shape[0]
+    if not config.enabled or n < 2:
         return segs.astype(np.float32)
+    orig_i, orig_j = _candidate_pairs(segs, config.max_gap_px + config.max_perp_px)
+    owner = np.arange(n)  # original segment → slot of the segment that now contains it
+    alive = np.ones(n, bool)
+    changed = np.ones(n, bool)
     for _ in range(config.max_rounds):
-        ia, ib = _candidate_pairs(segs, config.max_gap_px)
-        if ia.shape[0] == 0:
+        ci, cj = owner[orig_i], owner[orig_j]
+        keep = (ci != cj) & (changed[ci] | changed[cj])
+        if not keep.any():
             break
+        lo, hi = np.minimum(ci[keep], cj[keep]), np.maximum(ci[keep], cj[keep])
+        code = np.unique(lo * n + hi)
+        ia, ib = code // n, code % n
         ok, gap = merge_mask(segs, ia, ib, config)
         ia, ib, gap = ia[ok], ib[ok], gap[ok]
+        changed[:] = False
         if ia.shape[0] == 0:
             break
-        used = np.zeros(segs.shape[0], bool)
-        chosen = []
+        used = np.zeros(n, bool)
+        first, second = [], []
         for k in np.argsort(gap, kind="stable").tolist():
-            i, j = ia[k], ib[k]
+            i, j = int(ia[k]), int(ib[k])
             if used[i] or used[j]:
                 continue
             used[i] = used[j] = True
-            chosen.append(k)
-        merged = refit(np.stack([segs[ia[chosen]], segs[ib[chosen]]], axis=1))
-        segs = np.concatenate([segs[~used], merged])
-    return segs.astype(np.float32)
+            first.append(i)
+            second.append(j)
+        segs[first] = refit(np.stack([segs[first], segs[second]], axis=1))
+        alive[second] = False
+        changed[first] = True
+        remap = np.arange(n)
+        remap[second] = first
+        owner = remap[owner]
+    return segs[alive].astype(np.float32)

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from mgslam.config.features import MatchingConfig
-from mgslam.features.grid import pairs_within_radius
 from mgslam.features.types import FeatureInputError, LineFeatures, Matches, PointFeatures
 from mgslam.types import Camera
 
@@ -117,6 +117,31 @@ def match_points(
         )
         matches = matches.subset(mask)
     return matches
+
+
+def pairs_within_radius(
+    query_xy: np.ndarray, radius_px: np.ndarray | float, ref_xy: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """All (query, ref) index pairs with ``|query - ref| <= radius`` (k-d trees, no Python loop).
+
+    Args:
+        query_xy: Q×2 positions; radius_px: Q radii (or a scalar); ref_xy: R×2 positions.
+
+    Returns:
+        (query_index K int64, ref_index K int64), sorted by query.
+    """
+    q = query_xy.shape[0]
+    radius = np.broadcast_to(np.asarray(radius_px, np.float64), (q,))
+    if q == 0 or ref_xy.shape[0] == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    found = cKDTree(query_xy).sparse_distance_matrix(
+        cKDTree(ref_xy), float(radius.max()), output_type="ndarray"
+    )
+    qi, ri, d = found["i"].astype(np.int64), found["j"].astype(np.int64), found["v"]
+    keep = d <= radius[qi]
+    qi, ri = qi[keep], ri[keep]
+    order = np.argsort(qi, kind="stable")
+    return qi[order], ri[order]
 
 
 def _best_per_query(

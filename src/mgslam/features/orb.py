@@ -5,8 +5,9 @@ Per pyramid level: FAST corners with a threshold fallback (in a grid cell withou
 walls still get keypoints), then a spatial distribution: the level is cut into about as many
 cells as keypoints wanted and the keypoints are taken round-robin over the cells — every cell's
 strongest corner first, then every cell's second strongest, ... — so the strongest poster in the
-room cannot take all of them. Orientation by intensity centroid over the radius-15 disc; rotated
-BRIEF descriptors by OpenCV's ORB on the same pyramid.
+room cannot take all of them. Corners, scores and intensity-centroid orientations (radius-15 disc) come
+from a one-level OpenCV ORB run on each of our pyramid levels; rotated BRIEF descriptors from
+OpenCV's ORB on the same pyramid.
 """
 
 from __future__ import annotations
@@ -18,10 +19,6 @@ from mgslam.config.features import OrbConfig
 from mgslam.features.types import PointFeatures
 
 PATCH_SIZE = 31
-HALF_PATCH = PATCH_SIZE // 2
-# Half-widths of the rows of the radius-15 disc (v = -15..15), as ORB's intensity-centroid patch.
-_V = np.arange(-HALF_PATCH, HALF_PATCH + 1)
-_UMAX = np.floor(np.sqrt(HALF_PATCH**2 + 0.5 - _V.astype(np.float64) ** 2)).astype(np.int64)
 
 
 def level_sizes(width: int, height: int, n_levels: int, scale_factor: float) -> list[tuple[int, int]]:
@@ -47,32 +44,42 @@ def features_per_level(n_features: int, n_levels: int, scale_factor: float) -> n
     return counts
 
 
-def _fast_with_fallback(
-    image: np.ndarray, config: OrbConfig, fast: cv2.FastFeatureDetector
-) -> tuple[np.ndarray, np.ndarray]:
-    """FAST corners of one level away from the border: (xy K×2 int64, score K float32)."""
+def _corners(
+    image: np.ndarray, config: OrbConfig, detector: cv2.ORB
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Oriented FAST corners of one level with the per-cell threshold fallback.
+
+    ``detector`` is a one-level OpenCV ORB with threshold ``fast_min_threshold`` and no keypoint
+    limit: it returns every FAST corner at least ``edge_px`` from the border with its FAST score
+    and its intensity-centroid orientation (radius-15 disc).
+
+    Returns:
+        (xy K×2 float64 level pixels, score K float32, angle K float32 degrees).
+    """
     h, w = image.shape
     e = config.edge_px
+    empty = np.zeros((0, 2)), np.zeros(0, np.float32), np.zeros(0, np.float32)
     if w <= 2 * e + 1 or h <= 2 * e + 1:
-        return np.zeros((0, 2), np.int64), np.zeros(0, np.float32)
-    # FAST needs 3 pixels of context on each side of a candidate.
-    inner = image[e - 3 : h - e + 3, e - 3 : w - e + 3]
-    kps = fast.detect(inner)
+        return empty
+    kps = detector.detect(image)
     if not kps:
-        return np.zeros((0, 2), np.int64), np.zeros(0, np.float32)
-    xy = np.round(np.array([k.pt for k in kps], np.float64)).astype(np.int64) + (e - 3)
+        return empty
+    xy = cv2.KeyPoint_convert(kps).astype(np.float64)
     score = np.array([k.response for k in kps], np.float32)
+    angle = np.array([k.angle for k in kps], np.float32)
     inside = (xy[:, 0] >= e) & (xy[:, 0] < w - e) & (xy[:, 1] >= e) & (xy[:, 1] < h - e)
-    xy, score = xy[inside], score[inside]
+    xy, score, angle = xy[inside], score[inside], angle[inside]
+    if xy.shape[0] == 0:
+        return empty
     # Threshold fallback per cell: a cell with a strong corner keeps only its strong corners.
     cell = config.cell_px
     n_cx = (w + cell - 1) // cell
-    cell_id = (xy[:, 1] // cell) * n_cx + xy[:, 0] // cell
+    cell_id = (xy[:, 1] // cell).astype(np.int64) * n_cx + (xy[:, 0] // cell).astype(np.int64)
     strong = score >= config.fast_threshold
     cell_has_strong = np.zeros(int(cell_id.max()) + 1, bool)
     cell_has_strong[cell_id[strong]] = True
     keep = strong | ~cell_has_strong[cell_id]
-    return xy[keep], score[keep]
+    return xy[keep], score[keep], angle[keep]
 
 
 def distribute(xy: np.ndarray, score: np.ndarray, n_wanted: int, width: int, height: int) -> np.ndarray:
@@ -100,36 +107,6 @@ def distribute(xy: np.ndarray, score: np.ndarray, n_wanted: int, width: int, hei
     return np.sort(chosen)
 
 
-def intensity_centroid_angle(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Orientation (degrees in [0, 360)) of the intensity centroid of the radius-15 disc at ``xy``.
-
-    Row sums over the disc come from two integral images (of I and of x·I).
-
-    Args:
-        image: H×W uint8 level image.
-        xy: K×2 integer pixel positions at least 15 pixels from the border.
-    """
-    if xy.shape[0] == 0:
-        return np.zeros(0, np.float32)
-    h, w = image.shape
-    ramp = np.broadcast_to(np.arange(w, dtype=np.float32), (h, w))
-    ii = cv2.integral(image, sdepth=cv2.CV_64F)
-    ii_x = cv2.integral(cv2.multiply(image, ramp, dtype=cv2.CV_32F), sdepth=cv2.CV_64F)
-    # Row r's prefix sums are integral row r + 1 minus row r; gather on the flattened difference.
-    row_i = (ii[1:] - ii[:-1]).ravel()
-    row_xi = (ii_x[1:] - ii_x[:-1]).ravel()
-    x = xy[:, 0:1]
-    base = (xy[:, 1:2] + _V[None, :]) * (w + 1) + x
-    lo = base - _UMAX[None, :]
-    hi = base + _UMAX[None, :] + 1
-    sum_i = np.take(row_i, hi) - np.take(row_i, lo)
-    sum_xi = np.take(row_xi, hi) - np.take(row_xi, lo)
-    m10 = (sum_xi - x * sum_i).sum(axis=1)
-    m01 = (sum_i * _V[None, :]).sum(axis=1)
-    angle = np.degrees(np.arctan2(m01, m10))
-    return np.mod(angle, 360.0).astype(np.float32)
-
-
 class OrbExtractor:
     """Detects and describes ORB keypoints; reusable across frames (holds the OpenCV objects).
 
@@ -138,17 +115,22 @@ class OrbExtractor:
 
     def __init__(self, config: OrbConfig) -> None:
         self.config = config
-        self._fast = cv2.FastFeatureDetector_create(config.fast_min_threshold, True)
-        self._orb = cv2.ORB_create(
+        common = dict(edgeThreshold=config.edge_px, firstLevel=0, WTA_K=2, patchSize=PATCH_SIZE)
+        self._detector = cv2.ORB_create(
+            nfeatures=50_000,  # no practical limit: the distribution below chooses
+            scaleFactor=config.scale_factor,
+            nlevels=1,
+            scoreType=cv2.ORB_FAST_SCORE,
+            fastThreshold=config.fast_min_threshold,
+            **common,
+        )
+        self._describer = cv2.ORB_create(
             nfeatures=max(config.n_features, 1),
             scaleFactor=config.scale_factor,
             nlevels=config.n_levels,
-            edgeThreshold=config.edge_px,
-            firstLevel=0,
-            WTA_K=2,
             scoreType=cv2.ORB_FAST_SCORE,
-            patchSize=PATCH_SIZE,
             fastThreshold=config.fast_threshold,
+            **common,
         )
 
     def extract(self, gray: np.ndarray) -> PointFeatures:
@@ -158,35 +140,46 @@ class OrbExtractor:
             return PointFeatures.empty()
         pyramid = build_pyramid(gray, c.n_levels, c.scale_factor)
         wanted = features_per_level(c.n_features, c.n_levels, c.scale_factor)
-        cv_kps: list[cv2.KeyPoint] = []
+        xy_all, score_all, angle_all, octave_all = [], [], [], []
         for level, image in enumerate(pyramid):
-            xy, score = _fast_with_fallback(image, c, self._fast)
+            xy, score, angle = _corners(image, c, self._detector)
             keep = distribute(xy, score, int(wanted[level]), image.shape[1], image.shape[0])
-            xy, score = xy[keep], score[keep]
-            angle = intensity_centroid_angle(image, xy)
-            scale = c.scale_factor**level
-            base = len(cv_kps)
-            size = PATCH_SIZE * scale
-            columns = (
-                (xy[:, 0] * scale).tolist(),
-                (xy[:, 1] * scale).tolist(),
-                angle.tolist(),
-                score.tolist(),
-            )
-            for i, (x, y, a, r) in enumerate(zip(*columns, strict=True)):
-                cv_kps.append(cv2.KeyPoint(x, y, size, a, r, level, base + i))
-        if not cv_kps:
+            xy_all.append(xy[keep] * c.scale_factor**level)
+            score_all.append(score[keep])
+            angle_all.append(angle[keep])
+            octave_all.append(np.full(keep.shape[0], level, np.int32))
+        xy = np.concatenate(xy_all)
+        if xy.shape[0] == 0:
             return PointFeatures.empty()
-        cv_kps, descriptors = self._orb.compute(gray, cv_kps)
+        score, angle, octave = (
+            np.concatenate(score_all),
+            np.concatenate(angle_all),
+            np.concatenate(octave_all),
+        )
+        size = PATCH_SIZE * c.scale_factor ** octave.astype(np.float64)
+        columns = (
+            xy[:, 0].tolist(),
+            xy[:, 1].tolist(),
+            size.tolist(),
+            angle.tolist(),
+            score.tolist(),
+            octave.tolist(),
+        )
+        cv_kps = [
+            cv2.KeyPoint(x, y, sz, a, r, o, i)
+            for i, (x, y, sz, a, r, o) in enumerate(zip(*columns, strict=True))
+        ]
+        cv_kps, descriptors = self._describer.compute(gray, cv_kps)
         if descriptors is None or not cv_kps:
             return PointFeatures.empty()
-        n = len(cv_kps)
+        kept = np.array([k.class_id for k in cv_kps], np.int64)
+        n = kept.shape[0]
         return PointFeatures(
-            keypoints_px=np.array([k.pt for k in cv_kps], np.float32).reshape(n, 2),
-            octave=np.array([k.octave for k in cv_kps], np.int32),
-            response=np.array([k.response for k in cv_kps], np.float32),
-            angle_deg=np.array([k.angle for k in cv_kps], np.float32),
-            descriptors=np.ascontiguousarray(descriptors, np.uint8),
+            keypoints_px=xy[kept].astype(np.float32),
+            octave=octave[kept],
+            response=score[kept],
+            angle_deg=angle[kept],
+            descriptors=np.ascontiguousarray(descriptors, np.uint8).reshape(n, 32),
             depth_m=np.zeros(n, np.float32),
             points_in_cam=np.zeros((n, 3), np.float32),
         )

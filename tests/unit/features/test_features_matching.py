@@ -20,8 +20,7 @@ from mgslam.features import (
     search_lines_by_projection,
     search_points_by_projection,
 )
-from mgslam.features.grid import pairs_within_radius
-from mgslam.features.matching import rotation_consistent
+from mgslam.features.matching import pairs_within_radius, rotation_consistent
 
 # Frame pairs of icl_office_kt0 (frame gap 5 and 10) and the figures they must reach.
 ICL_PAIRS = [(0, 5), (100, 110), (200, 210)]

@@ -11,7 +11,6 @@ from mgslam.features.orb import (
     build_pyramid,
     distribute,
     features_per_level,
-    intensity_centroid_angle,
     level_sizes,
 )
 
@@ -59,17 +58,6 @@ def test_distribute_is_not_clumped(rng):
 def test_distribute_keeps_everything_when_few():
     xy = np.array([[1.0, 2.0], [3.0, 4.0]])
     np.testing.assert_array_equal(distribute(xy, np.array([1.0, 2.0]), 5, 640, 480), [0, 1])
-
-
-@pytest.mark.parametrize("theta_deg", [0.0, 37.0, 90.0, 200.0, 315.0])
-def test_intensity_centroid_angle_of_a_ramp(theta_deg):
-    # I = 128 + 3·((x, y) − c)·(cos θ, sin θ): the centroid lies along θ from the centre.
-    v, u = np.mgrid[0:64, 0:64].astype(np.float64)
-    t = np.radians(theta_deg)
-    image = np.clip(128 + 3 * ((u - 32) * np.cos(t) + (v - 32) * np.sin(t)), 0, 255).astype(np.uint8)
-    angle = intensity_centroid_angle(image, np.array([[32, 32]]))
-    diff = (angle[0] - theta_deg + 180) % 360 - 180
-    assert abs(diff) < 1.5
 
 
 def test_extraction_on_a_real_frame_is_spread_and_full(icl_gray):
