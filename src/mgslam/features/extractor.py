@@ -1,8 +1,10 @@
 """The per-frame feature pipeline: input checks, points and lines in two threads, depth association.
 
-The point job (ORB pyramid → keypoints → depth) and the line job (octave pyramid → EDLines →
-fusion → selection → LBD → 3D fit) run concurrently on a small ThreadPoolExecutor owned by the
-:class:`Extractor`; OpenCV releases the GIL inside its kernels, so on two cores they overlap.
+The point job (ORB pyramid → keypoints → depth, in the caller's thread) and the line job
+(octave pyramid → EDLines → fusion → selection → LBD, on a one-worker ThreadPoolExecutor owned by
+the :class:`Extractor`) run concurrently; OpenCV releases the GIL inside its kernels, so on two
+cores they overlap. The 3D line fit runs after both, in the caller's thread (the line job is the
+longer one).
 """
 
 from __future__ import annotations
@@ -104,9 +106,8 @@ class Extractor:
         timings["point_depth"] = (t2 - t1) * 1e3
         return points
 
-    def _lines(
-        self, gray: np.ndarray, depth: np.ndarray | None, camera: Camera, timings: dict
-    ) -> LineFeatures:
+    def _lines_2d(self, gray: np.ndarray, timings: dict) -> LineFeatures:
+        """Detection, fusion, selection and LBD (the part that runs beside the points)."""
         c = self.config.lines
         t0 = time.perf_counter()
         pyramid = octave_pyramid(gray, c.n_levels, c.scale_factor)
@@ -116,19 +117,14 @@ class Extractor:
         segs, octave = select_lines(fused, c, gray.shape[1], gray.shape[0])
         t2 = time.perf_counter()
         desc, kept = self._lbd.describe(gray, segs, octave)
-        lines = LineFeatures.from_segments(segs[kept], octave[kept], desc)
         t3 = time.perf_counter()
-        if depth is not None:
-            lift_lines(lines, depth, camera, self.config.depth)
-        t4 = time.perf_counter()
         timings.update(
             line_detect=(t1 - t0) * 1e3,
             line_fusion=(t2 - t1) * 1e3,
             line_describe=(t3 - t2) * 1e3,
-            line_depth=(t4 - t3) * 1e3,
             n_raw_lines=float(sum(len(s) for s in raw)),
         )
-        return lines
+        return LineFeatures.from_segments(segs[kept], octave[kept], desc)
 
     def extract(self, rgb: np.ndarray, depth_m: np.ndarray | None, camera: Camera) -> FrameFeatures:
         """Points (and lines) of one frame, with 3D from ``depth_m`` when given.
@@ -148,7 +144,6 @@ class Extractor:
             raise FeatureInputError(
                 f"feature extraction: camera is {camera.width}x{camera.height} but the image is {w}x{h}"
             )
-        depth = check_depth(depth_m, (h, w))
         c = self.config
         point_timings: dict = {}
         line_timings: dict = {}
@@ -156,14 +151,20 @@ class Extractor:
             t0 = time.perf_counter()
             future = None
             if c.use_lines and self._pool is not None:
-                future = self._pool.submit(self._lines, gray, depth, camera, line_timings)
-            points = self._points(gray, depth, camera, point_timings)
-            if future is not None:
-                lines = future.result()
-            elif c.use_lines:
-                lines = self._lines(gray, depth, camera, line_timings)
-            else:
-                lines = LineFeatures.empty()
+                future = self._pool.submit(self._lines_2d, gray, line_timings)
+            try:
+                depth = check_depth(depth_m, (h, w))
+                points = self._points(gray, depth, camera, point_timings)
+            finally:
+                lines_2d = future.result() if future is not None else None
+            if lines_2d is None:
+                lines_2d = self._lines_2d(gray, line_timings) if c.use_lines else LineFeatures.empty()
+            # The points thread is done by now and lifts the lines (balances the two threads).
+            t1 = time.perf_counter()
+            if depth is not None:
+                lift_lines(lines_2d, depth, camera, c.depth)
+            line_timings["line_depth"] = (time.perf_counter() - t1) * 1e3
+            lines = lines_2d
             total_ms = (time.perf_counter() - t0) * 1e3
         timings = {**point_timings, **line_timings, "total": total_ms}
         return FrameFeatures(

@@ -231,16 +231,25 @@ def search_points_by_projection(
         & (uv[:, 1] <= camera.height - 1)
     )
     lm = np.flatnonzero(visible)
-    radius = np.full(lm.shape[0], float(radius_px))
-    if landmark_octave is not None:
+    if lm.shape[0] == 0:
+        return Matches.empty()
+    kp_xy = points.keypoints_px.astype(np.float64)
+    if landmark_octave is None:
+        qi, ri = pairs_within_radius(uv[lm], float(radius_px), kp_xy)
+    else:
         if scale_factors is None:
             raise FeatureInputError("search_points_by_projection: landmark_octave needs scale_factors")
-        pred = np.clip(np.asarray(landmark_octave)[lm], 0, len(scale_factors) - 1)
-        radius = radius * np.asarray(scale_factors)[pred]
-    qi, ri = pairs_within_radius(uv[lm], radius, points.keypoints_px.astype(np.float64))
-    if landmark_octave is not None:
-        oct_ok = np.abs(points.octave[ri] - np.asarray(landmark_octave)[lm][qi]) <= octave_window
-        qi, ri = qi[oct_ok], ri[oct_ok]
+        scale = np.asarray(scale_factors, np.float64)
+        pred = np.clip(np.asarray(landmark_octave)[lm], 0, len(scale) - 1)
+        # One fixed-radius search per predicted octave against the keypoints of nearby octaves.
+        qi_parts, ri_parts = [], []
+        for o in np.unique(pred).tolist():
+            q = np.flatnonzero(pred == o)
+            r = np.flatnonzero(np.abs(points.octave - o) <= octave_window)
+            a, b = pairs_within_radius(uv[lm[q]], float(radius_px) * scale[o], kp_xy[r])
+            qi_parts.append(q[a])
+            ri_parts.append(r[b])
+        qi, ri = np.concatenate(qi_parts), np.concatenate(ri_parts)
     dist = hamming(descriptors_world[lm[qi]], points.descriptors[ri])
     matches = _best_per_query(qi, ri, dist, config.point_max_hamming, config.point_ratio)
     matches = Matches(lm[matches.index_a].astype(np.int32), matches.index_b, matches.distance)
