@@ -1,13 +1,14 @@
 """ORB keypoints on an image pyramid, spread over the image as ORB-SLAM does.
 
-Per pyramid level: FAST corners with a threshold fallback (in a grid cell without any corner above
-``fast_threshold`` the weaker corners down to ``fast_min_threshold`` are admitted, so textureless
-walls still get keypoints), then a spatial distribution: the level is cut into about as many
-cells as keypoints wanted and the keypoints are taken round-robin over the cells — every cell's
-strongest corner first, then every cell's second strongest, ... — so the strongest poster in the
-room cannot take all of them. Corners, scores and intensity-centroid orientations (radius-15 disc) come
-from a one-level OpenCV ORB run on each of our pyramid levels; rotated BRIEF descriptors from
-OpenCV's ORB on the same pyramid.
+One OpenCV ORB pass with no keypoint limit finds every oriented FAST corner (score and
+intensity-centroid orientation over the radius-15 disc) on each level of the pyramid at the low
+threshold ``fast_min_threshold``. Per level we then apply ORB-SLAM's threshold fallback — in a
+``cell_px`` grid cell holding a corner above ``fast_threshold`` only those strong corners count;
+a cell without one (a textureless wall) admits its weak corners — and a spatial distribution:
+the level is cut into about as many cells as keypoints wanted and keypoints are taken
+round-robin over the cells (every cell's strongest corner first, then every cell's second
+strongest, ...), so the strongest poster in the room cannot take all of them. Rotated BRIEF
+descriptors are computed by OpenCV's ORB for the chosen keypoints only.
 """
 
 from __future__ import annotations
@@ -19,20 +20,8 @@ from mgslam.config.features import OrbConfig
 from mgslam.features.types import PointFeatures
 
 PATCH_SIZE = 31
-
-
-def level_sizes(width: int, height: int, n_levels: int, scale_factor: float) -> list[tuple[int, int]]:
-    """(width, height) of each pyramid level, as OpenCV's ORB rounds them."""
-    return [(round(width / scale_factor**i), round(height / scale_factor**i)) for i in range(n_levels)]
-
-
-def build_pyramid(gray: np.ndarray, n_levels: int, scale_factor: float) -> list[np.ndarray]:
-    """The image pyramid: level 0 is ``gray``, level i is ``gray`` shrunk by ``scale_factor**i``."""
-    h, w = gray.shape
-    levels = [gray]
-    for size in level_sizes(w, h, n_levels, scale_factor)[1:]:
-        levels.append(cv2.resize(levels[-1], size, interpolation=cv2.INTER_LINEAR_EXACT))
-    return levels
+# OpenCV keeps at most this many corners per level; far above what any 640x480 level yields.
+_UNLIMITED = 200_000
 
 
 def features_per_level(n_features: int, n_levels: int, scale_factor: float) -> np.ndarray:
@@ -44,46 +33,27 @@ def features_per_level(n_features: int, n_levels: int, scale_factor: float) -> n
     return counts
 
 
-def _corners(
-    image: np.ndarray, config: OrbConfig, detector: cv2.ORB
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Oriented FAST corners of one level with the per-cell threshold fallback.
+def threshold_fallback(
+    xy: np.ndarray, score: np.ndarray, strong_threshold: float, cell_px: int
+) -> np.ndarray:
+    """Mask of corners kept: in a cell with a corner scoring >= ``strong_threshold`` only those.
 
-    ``detector`` is a one-level OpenCV ORB with threshold ``fast_min_threshold`` and no keypoint
-    limit: it returns every FAST corner at least ``edge_px`` from the border with its FAST score
-    and its intensity-centroid orientation (radius-15 disc).
-
-    Returns:
-        (xy K×2 float64 level pixels, score K float32, angle K float32 degrees).
+    Args:
+        xy: K×2 level pixel positions; score: K FAST scores.
     """
-    h, w = image.shape
-    e = config.edge_px
-    empty = np.zeros((0, 2)), np.zeros(0, np.float32), np.zeros(0, np.float32)
-    if w <= 2 * e + 1 or h <= 2 * e + 1:
-        return empty
-    kps = detector.detect(image)
-    if not kps:
-        return empty
-    xy = cv2.KeyPoint_convert(kps).astype(np.float64)
-    score = np.array([k.response for k in kps], np.float32)
-    angle = np.array([k.angle for k in kps], np.float32)
-    inside = (xy[:, 0] >= e) & (xy[:, 0] < w - e) & (xy[:, 1] >= e) & (xy[:, 1] < h - e)
-    xy, score, angle = xy[inside], score[inside], angle[inside]
     if xy.shape[0] == 0:
-        return empty
-    # Threshold fallback per cell: a cell with a strong corner keeps only its strong corners.
-    cell = config.cell_px
-    n_cx = (w + cell - 1) // cell
-    cell_id = (xy[:, 1] // cell).astype(np.int64) * n_cx + (xy[:, 0] // cell).astype(np.int64)
-    strong = score >= config.fast_threshold
+        return np.zeros(0, bool)
+    cx = (xy[:, 0] // cell_px).astype(np.int64)
+    cy = (xy[:, 1] // cell_px).astype(np.int64)
+    cell_id = cy * (int(cx.max()) + 1) + cx
+    strong = score >= strong_threshold
     cell_has_strong = np.zeros(int(cell_id.max()) + 1, bool)
     cell_has_strong[cell_id[strong]] = True
-    keep = strong | ~cell_has_strong[cell_id]
-    return xy[keep], score[keep], angle[keep]
+    return strong | ~cell_has_strong[cell_id]
 
 
-def distribute(xy: np.ndarray, score: np.ndarray, n_wanted: int, width: int, height: int) -> np.ndarray:
-    """Indices of at most ``n_wanted`` keypoints spread over a width×height image.
+def distribute(xy: np.ndarray, score: np.ndarray, n_wanted: int, width: float, height: float) -> np.ndarray:
+    """Indices (sorted) of at most ``n_wanted`` keypoints spread over a width×height image.
 
     The image is cut into about ``n_wanted`` square cells; the result takes the strongest keypoint
     of every cell, then the second strongest of every cell, and so on (strongest first within a
@@ -95,7 +65,7 @@ def distribute(xy: np.ndarray, score: np.ndarray, n_wanted: int, width: int, hei
     if n_wanted <= 0:
         return np.zeros(0, np.int64)
     side = max(np.sqrt(width * height / n_wanted), 1.0)
-    n_cx = int(np.ceil(width / side))
+    n_cx = int(np.ceil(width / side)) + 1
     cell_id = (xy[:, 1] / side).astype(np.int64) * n_cx + (xy[:, 0] / side).astype(np.int64)
     order = np.lexsort((-score, cell_id))  # by cell, strongest first inside a cell
     sorted_cells = cell_id[order]
@@ -115,70 +85,56 @@ class OrbExtractor:
 
     def __init__(self, config: OrbConfig) -> None:
         self.config = config
-        common = dict(edgeThreshold=config.edge_px, firstLevel=0, WTA_K=2, patchSize=PATCH_SIZE)
-        self._detector = cv2.ORB_create(
-            nfeatures=50_000,  # no practical limit: the distribution below chooses
-            scaleFactor=config.scale_factor,
-            nlevels=1,
-            scoreType=cv2.ORB_FAST_SCORE,
-            fastThreshold=config.fast_min_threshold,
-            **common,
-        )
-        self._describer = cv2.ORB_create(
-            nfeatures=max(config.n_features, 1),
+        self._orb = cv2.ORB_create(
+            nfeatures=_UNLIMITED,
             scaleFactor=config.scale_factor,
             nlevels=config.n_levels,
+            edgeThreshold=config.edge_px,
+            firstLevel=0,
+            WTA_K=2,
             scoreType=cv2.ORB_FAST_SCORE,
-            fastThreshold=config.fast_threshold,
-            **common,
+            patchSize=PATCH_SIZE,
+            fastThreshold=config.fast_min_threshold,
         )
 
     def extract(self, gray: np.ndarray) -> PointFeatures:
         """ORB keypoints of an H×W uint8 image (no depth yet: ``depth_m`` all 0)."""
         c = self.config
-        if c.n_features == 0:
+        if c.n_features == 0 or min(gray.shape) <= 2 * c.edge_px + 1:
             return PointFeatures.empty()
-        pyramid = build_pyramid(gray, c.n_levels, c.scale_factor)
+        kps = self._orb.detect(gray)
+        if not kps:
+            return PointFeatures.empty()
+        xy0 = cv2.KeyPoint_convert(kps).astype(np.float64)  # level-0 pixels
+        octave = np.array([k.octave for k in kps], np.int32)
+        score = np.array([k.response for k in kps], np.float32)
+        scale = c.scale_factor ** octave.astype(np.float64)
+        xy_level = xy0 / scale[:, None]
+        h, w = gray.shape
         wanted = features_per_level(c.n_features, c.n_levels, c.scale_factor)
-        xy_all, score_all, angle_all, octave_all = [], [], [], []
-        for level, image in enumerate(pyramid):
-            xy, score, angle = _corners(image, c, self._detector)
-            keep = distribute(xy, score, int(wanted[level]), image.shape[1], image.shape[0])
-            xy_all.append(xy[keep] * c.scale_factor**level)
-            score_all.append(score[keep])
-            angle_all.append(angle[keep])
-            octave_all.append(np.full(keep.shape[0], level, np.int32))
-        xy = np.concatenate(xy_all)
-        if xy.shape[0] == 0:
+        chosen = []
+        for level in range(c.n_levels):
+            idx = np.flatnonzero(octave == level)
+            idx = idx[threshold_fallback(xy_level[idx], score[idx], c.fast_threshold, c.cell_px)]
+            s = c.scale_factor**level
+            keep = distribute(xy_level[idx], score[idx], int(wanted[level]), w / s, h / s)
+            chosen.append(idx[keep])
+        chosen = np.concatenate(chosen)
+        if chosen.shape[0] == 0:
             return PointFeatures.empty()
-        score, angle, octave = (
-            np.concatenate(score_all),
-            np.concatenate(angle_all),
-            np.concatenate(octave_all),
-        )
-        size = PATCH_SIZE * c.scale_factor ** octave.astype(np.float64)
-        columns = (
-            xy[:, 0].tolist(),
-            xy[:, 1].tolist(),
-            size.tolist(),
-            angle.tolist(),
-            score.tolist(),
-            octave.tolist(),
-        )
-        cv_kps = [
-            cv2.KeyPoint(x, y, sz, a, r, o, i)
-            for i, (x, y, sz, a, r, o) in enumerate(zip(*columns, strict=True))
-        ]
-        cv_kps, descriptors = self._describer.compute(gray, cv_kps)
-        if descriptors is None or not cv_kps:
+        selected = [kps[i] for i in chosen.tolist()]
+        for i, k in enumerate(selected):
+            k.class_id = i
+        selected, descriptors = self._orb.compute(gray, selected)
+        if descriptors is None or not selected:
             return PointFeatures.empty()
-        kept = np.array([k.class_id for k in cv_kps], np.int64)
+        kept = chosen[np.array([k.class_id for k in selected], np.int64)]
         n = kept.shape[0]
         return PointFeatures(
-            keypoints_px=xy[kept].astype(np.float32),
+            keypoints_px=xy0[kept].astype(np.float32),
             octave=octave[kept],
             response=score[kept],
-            angle_deg=angle[kept],
+            angle_deg=np.array([kps[i].angle for i in kept.tolist()], np.float32),
             descriptors=np.ascontiguousarray(descriptors, np.uint8).reshape(n, 32),
             depth_m=np.zeros(n, np.float32),
             points_in_cam=np.zeros((n, 3), np.float32),

@@ -6,13 +6,7 @@ import pytest
 
 from mgslam.config.features import OrbConfig
 from mgslam.features import match_points
-from mgslam.features.orb import (
-    OrbExtractor,
-    build_pyramid,
-    distribute,
-    features_per_level,
-    level_sizes,
-)
+from mgslam.features.orb import OrbExtractor, distribute, features_per_level, threshold_fallback
 
 
 def _cell_stats(xy: np.ndarray, width: int = 640, height: int = 480) -> tuple[float, float]:
@@ -34,10 +28,10 @@ def test_per_level_quotas_are_geometric_and_sum_to_n():
     np.testing.assert_allclose(ratios, 1 / 1.2, atol=0.01)
 
 
-def test_pyramid_sizes_match_opencv_rounding():
-    levels = build_pyramid(np.zeros((480, 640), np.uint8), 8, 1.2)
-    assert [lv.shape[::-1] for lv in levels] == level_sizes(640, 480, 8, 1.2)
-    assert levels[7].shape == (round(480 / 1.2**7), round(640 / 1.2**7))
+def test_threshold_fallback_admits_weak_corners_only_in_weak_cells():
+    xy = np.array([[5, 5], [10, 10], [40, 5], [45, 8]], np.float64)  # cells (0, 0) and (1, 0) of 30 px
+    score = np.array([25, 9, 9, 12], np.float32)
+    np.testing.assert_array_equal(threshold_fallback(xy, score, 20, 30), [True, False, True, True])
 
 
 def test_distribute_is_not_clumped(rng):
