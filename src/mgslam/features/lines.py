@@ -9,10 +9,14 @@ gets a descriptor of its own full extent.
 
 from __future__ import annotations
 
+import logging
+
 import cv2
 import numpy as np
 
 from mgslam.config.features import LineConfig
+
+log = logging.getLogger(__name__)
 
 # Kept in sync with OpenCV's BinaryDescriptor, which rebuilds its own Gaussian pyramid.
 _PYRAMID_SIGMA = 1.0
@@ -31,13 +35,22 @@ def octave_pyramid(gray: np.ndarray, n_levels: int, scale_factor: float) -> list
 
 
 class LineDetector:
-    """Raw segment detection on each octave. Not thread-safe: one instance per thread."""
+    """Raw segment detection on each octave. Not thread-safe: one instance per thread.
+
+    ``detector`` says which one runs: EDLines unless the config asks for LSD or the OpenCV build
+    lacks ``cv2.ximgproc`` (then LSD, with a warning).
+    """
 
     def __init__(self, config: LineConfig) -> None:
         self.config = config
         self._ed = None
         self._lsd = None
-        if config.detector == "edlines":
+        detector = config.detector
+        if detector == "edlines" and not hasattr(getattr(cv2, "ximgproc", None), "createEdgeDrawing"):
+            log.warning("cv2.ximgproc.EdgeDrawing is not available in this OpenCV build; using LSD for lines")
+            detector = "lsd"
+        self.detector = detector
+        if detector == "edlines":
             self._ed = cv2.ximgproc.createEdgeDrawing()
             params = cv2.ximgproc.EdgeDrawing.Params()
             params.MinLineLength = int(config.detect_min_length_px)

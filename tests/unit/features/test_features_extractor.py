@@ -2,14 +2,16 @@
 
 import dataclasses
 
+import cv2
 import feature_scenes as fs
 import numpy as np
 import pytest
 
 from mgslam.config import config_from_dict, config_to_dict
-from mgslam.config.features import FeatureConfig, OrbConfig, feature_preset
+from mgslam.config.features import FeatureConfig, LineConfig, OrbConfig, feature_preset
 from mgslam.errors import ConfigError, MgslamError
 from mgslam.features import Extractor, FeatureInputError, extract
+from mgslam.features.lines import LineDetector
 
 CAM = fs.CAMERA
 
@@ -104,3 +106,11 @@ def test_presets_and_config_round_trip():
         OrbConfig(scale_factor=0.9)
     with pytest.raises(ConfigError, match="detector"):
         config_from_dict(FeatureConfig, {"lines": {"detector": "hough"}})
+
+
+def test_lsd_is_the_fallback_without_ximgproc(monkeypatch, frame, caplog):
+    monkeypatch.setattr(cv2, "ximgproc", None)
+    detector = LineDetector(LineConfig())
+    assert detector.detector == "lsd" and "using LSD" in caplog.text
+    segs = detector.detect([np.ascontiguousarray(frame[0][..., 0])])[0]
+    assert segs.shape[1] == 4 and len(segs) > 10
