@@ -1,0 +1,506 @@
+"""Evaluation of a finished run folder against its dataset, under the pinned protocol.
+
+A run folder (:class:`mgslam.pipeline.run_dir.RunDirectory`) holds ``trajectory.txt`` (TUM, every
+frame), ``keyframes.txt`` (TUM, the keyframes' final poses) and ``map.ply`` (3DGS Gaussians).
+:func:`evaluate_run` measures:
+
+- **trajectory**: ATE over all frames and over the keyframes alone (SE(3) Umeyama alignment,
+  association within 0.02 s), and RPE over one frame, by :mod:`mgslam.eval.trajectory`;
+- **rendering**: the map rendered at the *estimated* pose of every ``every``-th frame (5 in the
+  protocol) and of every keyframe, compared with the captured frame (PSNR, SSIM, depth L1, LPIPS
+  when its weights are installed) and summarised per group: ``training_views`` (sampled frames that
+  are keyframes), ``non_keyframes`` (sampled frames that are not), ``keyframes`` (every keyframe:
+  the PSNR-per-keyframe curve) and, for synthetic data with a ``heldout/`` folder,
+  ``heldout_views``, rendered at the ground-truth pose mapped into the estimate's world frame
+  through the inverse of the ATE alignment.
+
+Colour metrics are taken on the *valid* pixels: captured pixels that are not pure black (this
+drops the black border that undistortion leaves; every pixel when none is black). Depth L1 is
+taken on pixels with a valid depth in both the capture and the render; the rendered depth is the
+alpha-blended depth the mapper optimises against the captured one.
+
+Results are a JSON-ready dict; :func:`evaluate_run` merges it into ``metrics.json`` under the key
+``"evaluation"``. Infinite values (the PSNR of an exact render) are written as the string ``"inf"``
+so the file stays strict JSON.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from mgslam.datasets.base import Sequence
+from mgslam.errors import DatasetError, EvaluationError
+from mgslam.eval.image import LPIPS_NOT_AVAILABLE, ImageMetrics, evaluate_view, format_rendering_table
+from mgslam.eval.lpips import find_lpips_weights
+from mgslam.eval.protocol import (
+    ATE_MAX_DT_S,
+    EVALUATION_PROTOCOL,
+    RENDER_EVERY_N_FRAMES,
+    rendering_protocol_line,
+)
+from mgslam.eval.trajectory import TrajectoryEvaluation, evaluate_trajectory, keyframe_ate
+from mgslam.geometry import invert
+from mgslam.io.association import associate_timestamps
+from mgslam.io.ply_gaussians import read_gaussian_ply, sh_dc_to_rgb
+from mgslam.io.trajectory import read_tum_trajectory
+from mgslam.pipeline.run_dir import RunDirectory
+from mgslam.render import GaussianParams, render, resolve_backend
+from mgslam.types import Camera, Frame
+
+logger = logging.getLogger(__name__)
+
+#: Largest difference (s) between a frame's timestamp and the run's pose for it (TUM files keep
+#: 6 decimals, so a frame's own timestamp comes back within 5e-7 s).
+POSE_MATCH_TOLERANCE_S = 1e-4
+#: Group keys of the rendering results, in report order, with their labels.
+VIEW_GROUPS = {
+    "training_views": "training views",
+    "non_keyframes": "non-keyframes",
+    "keyframes": "every keyframe",
+    "heldout_views": "held-out views",
+}
+#: Description of the pixels colour metrics are taken on (see the module docstring).
+COLOUR_MASK_RULE = "captured pixels that are not pure black (all pixels when every one is)"
+DEPTH_RULE = "alpha-blended rendered depth against captured depth, pixels valid in both"
+
+
+@dataclass
+class RunFiles:
+    """The outputs of a run that evaluation reads.
+
+    Attributes:
+        root: the run folder.
+        timestamps_s, world_from_cam: N timestamps and N×4×4 estimated poses (``trajectory.txt``).
+        keyframe_timestamps_s, keyframe_world_from_cam: the same for the keyframes (``keyframes.txt``).
+        background: RGB in 0..1 the map was rendered on (``mapping.background`` of ``config.yaml``).
+        gaussians: the map of ``map.ply`` (float32 CPU tensors, no semantic features), read on first use.
+        map_ply_bytes: size of ``map.ply`` in bytes.
+    """
+
+    root: Path
+    timestamps_s: np.ndarray
+    world_from_cam: np.ndarray
+    keyframe_timestamps_s: np.ndarray
+    keyframe_world_from_cam: np.ndarray
+    background: tuple[float, float, float]
+
+    @property
+    def map_ply(self) -> Path:
+        return RunDirectory(self.root).map_ply
+
+    @functools.cached_property
+    def gaussians(self) -> GaussianParams:
+        return gaussian_params_from_ply(self.map_ply)
+
+    @property
+    def map_ply_bytes(self) -> int:
+        return self.map_ply.stat().st_size
+
+
+def gaussian_params_from_ply(path: str | Path) -> GaussianParams:
+    """The Gaussians of a 3DGS PLY as render parameters; colours are the SH degree-0 RGB clamped to
+    0..1 (as the mapper renders them); semantic channels are left out."""
+    arrays = read_gaussian_ply(path)
+
+    def tensor(values: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(np.ascontiguousarray(values, dtype=np.float32))
+
+    return GaussianParams(
+        means=tensor(arrays.means),
+        log_scales=tensor(arrays.log_scales),
+        quats_xyzw=tensor(arrays.quats_xyzw),
+        opacity_logits=tensor(arrays.opacity_logits),
+        colors=tensor(np.clip(sh_dc_to_rgb(arrays.sh_dc), 0.0, 1.0)),
+    )
+
+
+def _background(config_path: Path) -> tuple[float, float, float]:
+    if not config_path.is_file():
+        return (0.0, 0.0, 0.0)
+    try:
+        config = yaml.safe_load(config_path.read_text(encoding="utf-8")) or {}
+    except yaml.YAMLError as exc:
+        raise DatasetError(f"{config_path}: not valid YAML ({exc.__class__.__name__})") from exc
+    mapping = config.get("mapping") if isinstance(config, dict) else None
+    value = mapping.get("background") if isinstance(mapping, dict) else None
+    if value is None:
+        return (0.0, 0.0, 0.0)
+    if not (isinstance(value, list | tuple) and len(value) == 3):
+        raise DatasetError(f"{config_path}: mapping.background must be three numbers in 0..1, got {value!r}")
+    return tuple(float(v) for v in value)
+
+
+def read_run(run_dir: str | Path) -> RunFiles:
+    """Reads the trajectory and keyframes of a finished run (its map on first use of ``gaussians``).
+
+    Raises:
+        DatasetError: the folder, trajectory.txt or keyframes.txt is missing or malformed (naming
+            the file); ``gaussians`` raises it for map.ply.
+    """
+    root = Path(run_dir)
+    if not root.is_dir():
+        raise DatasetError(f"{root}: run folder not found")
+    files = RunDirectory(root)
+    timestamps_s, world_from_cam = read_tum_trajectory(files.trajectory)
+    keyframe_timestamps_s, keyframe_world_from_cam = read_tum_trajectory(files.keyframes)
+    return RunFiles(
+        root=root,
+        timestamps_s=timestamps_s,
+        world_from_cam=world_from_cam,
+        keyframe_timestamps_s=keyframe_timestamps_s,
+        keyframe_world_from_cam=keyframe_world_from_cam,
+        background=_background(files.config),
+    )
+
+
+def evaluate_run_trajectory(run: RunFiles, sequence: Sequence) -> tuple[TrajectoryEvaluation | None, str]:
+    """ATE/RPE of the run's trajectory against the sequence's ground truth, with the keyframe ATE
+    when at least 3 keyframes have ground truth.
+
+    Returns:
+        ``(evaluation, note)``: ``evaluation`` is None when there is no ground truth or the
+        trajectories cannot be compared; ``note`` says why (or why the keyframe ATE is missing).
+    """
+    ground_truth = sequence.ground_truth()
+    if ground_truth is None:
+        return None, f"no ground truth in {sequence.path}"
+    gt_timestamps_s, gt_world_from_cam = ground_truth
+    try:
+        evaluation = evaluate_trajectory(
+            gt_timestamps_s, gt_world_from_cam, run.timestamps_s, run.world_from_cam, max_dt_s=ATE_MAX_DT_S
+        )
+    except EvaluationError as exc:
+        return None, f"{run.root / 'trajectory.txt'} against the ground truth of {sequence.path}: {exc}"
+    try:
+        keyframes = keyframe_ate(evaluation.associated, run.keyframe_timestamps_s)
+    except EvaluationError as exc:
+        return evaluation, f"keyframe ATE: {exc}"
+    return replace(evaluation, keyframe_ate=keyframes), ""
+
+
+def est_from_gt_alignment(evaluation: TrajectoryEvaluation) -> np.ndarray:
+    """4×4 ``est_world_from_gt_world``: the inverse of the (rigid) ATE alignment."""
+    alignment = evaluation.ate.alignment
+    if abs(alignment.scale - 1.0) > 1e-12:
+        raise EvaluationError("held-out views need a rigid (SE(3)) alignment, got a scaled one")
+    return invert(alignment.matrix())
+
+
+@dataclass(frozen=True)
+class ViewSpec:
+    """One view to render: a frame of a sequence and the pose (estimate's world frame) to render at.
+
+    Attributes:
+        frame_index: index in its sequence (the held-out sequence for ``kind == "heldout"``).
+        timestamp_s: the frame's timestamp.
+        kind: ``"keyframe"``, ``"non_keyframe"`` or ``"heldout"``.
+        sampled: the frame is one of the protocol's every-N-th frames.
+        world_from_cam: 4×4 pose the map is rendered at.
+    """
+
+    frame_index: int
+    timestamp_s: float
+    kind: str
+    sampled: bool
+    world_from_cam: np.ndarray
+
+
+def view_groups(kind: str, sampled: bool) -> list[str]:
+    """The keys of :data:`VIEW_GROUPS` a view of ``kind`` (see :class:`ViewSpec`) counts in."""
+    if kind == "heldout":
+        return ["heldout_views"]
+    groups = ["keyframes"] if kind == "keyframe" else []
+    if sampled:
+        groups.append("training_views" if kind == "keyframe" else "non_keyframes")
+    return groups
+
+
+def _matches(query_s: np.ndarray, reference_s: np.ndarray) -> dict[int, int]:
+    """``{query index: reference index}`` of timestamps within :data:`POSE_MATCH_TOLERANCE_S`."""
+    if len(query_s) == 0 or len(reference_s) == 0:
+        return {}
+    first, second = associate_timestamps(query_s, reference_s, max_dt_s=POSE_MATCH_TOLERANCE_S)
+    return dict(zip(first.tolist(), second.tolist(), strict=True))
+
+
+def select_views(run: RunFiles, frame_timestamps_s: np.ndarray, every: int) -> list[ViewSpec]:
+    """Every keyframe and every ``every``-th frame (indices 0, every, 2 every, ...) that has a pose.
+
+    Keyframes are rendered at their ``keyframes.txt`` pose (the pose the map was optimised with),
+    other frames at their ``trajectory.txt`` pose. Sorted by frame index.
+    """
+    keyframe_of = _matches(frame_timestamps_s, run.keyframe_timestamps_s)
+    pose_of = _matches(frame_timestamps_s, run.timestamps_s)
+    views = []
+    for index, timestamp_s in enumerate(frame_timestamps_s):
+        sampled = index % every == 0
+        if index in keyframe_of:
+            pose = run.keyframe_world_from_cam[keyframe_of[index]]
+            views.append(ViewSpec(index, float(timestamp_s), "keyframe", sampled, pose))
+        elif sampled and index in pose_of:
+            views.append(
+                ViewSpec(index, float(timestamp_s), "non_keyframe", True, run.world_from_cam[pose_of[index]])
+            )
+    return views
+
+
+def heldout_views(heldout: Sequence, est_world_from_gt_world: np.ndarray) -> list[ViewSpec]:
+    """The held-out frames at their ground-truth poses moved into the estimate's world frame.
+
+    Raises:
+        DatasetError: the held-out sequence has no per-frame ground-truth pose.
+    """
+    ground_truth = heldout.ground_truth()
+    if ground_truth is None:
+        raise DatasetError(f"{heldout.path}: held-out views need ground-truth poses (groundtruth.txt)")
+    gt_timestamps_s, gt_world_from_cam = ground_truth
+    pose_of = _matches(heldout.timestamps, gt_timestamps_s)
+    missing = len(heldout) - len(pose_of)
+    if missing:
+        raise DatasetError(
+            f"{heldout.path}: {missing} of {len(heldout)} held-out frames have no ground-truth pose"
+        )
+    return [
+        ViewSpec(i, float(t), "heldout", False, est_world_from_gt_world @ gt_world_from_cam[pose_of[i]])
+        for i, t in enumerate(heldout.timestamps)
+    ]
+
+
+@dataclass
+class RenderedView:
+    """A render (H×W×3 float RGB in 0..1, H×W depth in metres) of a view, beside its frame."""
+
+    spec: ViewSpec
+    frame: Frame
+    rgb: np.ndarray
+    depth_m: np.ndarray
+
+
+def render_view(
+    run: RunFiles, camera: Camera, spec: ViewSpec, frame: Frame, *, backend: str = "auto"
+) -> RenderedView:
+    """Renders the run's map at ``spec.world_from_cam`` through ``camera`` (no gradients).
+
+    Raises:
+        DatasetError: the frame's size differs from the camera's.
+    """
+    if frame.rgb.shape[:2] != (camera.height, camera.width):
+        raise DatasetError(
+            f"frame {spec.frame_index} is {frame.width}x{frame.height} pixels, "
+            f"the camera {camera.width}x{camera.height}"
+        )
+    with torch.no_grad():
+        out = render(run.gaussians, camera, spec.world_from_cam, background=run.background, backend=backend)
+    rgb = out.color.clamp(0.0, 1.0).numpy().astype(np.float64)
+    return RenderedView(spec, frame, rgb, out.depth.numpy().astype(np.float64))
+
+
+def colour_mask(rgb: np.ndarray) -> np.ndarray | None:
+    """H×W bool mask of the valid colour pixels (:data:`COLOUR_MASK_RULE`), ``None`` for all."""
+    mask = np.asarray(rgb).max(axis=-1) > 0
+    return None if mask.all() or not mask.any() else mask
+
+
+def score_view(view: RenderedView, *, lpips_weights_dir: str | Path | None = None) -> ImageMetrics:
+    """PSNR, SSIM and LPIPS on the valid colour pixels, depth L1 where both depths are valid."""
+    depth = view.frame.depth
+    has_depth = bool(np.any((depth > 0) & np.isfinite(depth) & (view.depth_m > 0)))
+    return evaluate_view(
+        view.rgb,
+        view.frame.rgb,
+        mask=colour_mask(view.frame.rgb),
+        rendered_depth_m=view.depth_m if has_depth else None,
+        reference_depth_m=depth if has_depth else None,
+        lpips_weights_dir=lpips_weights_dir,
+    )
+
+
+def jsonable_float(value: float | None) -> float | str | None:
+    """``value`` as strict JSON: infinities become ``"inf"``/``"-inf"``, NaN ``"nan"``."""
+    if value is None or math.isfinite(value):
+        return value
+    return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+
+
+def _view_record(spec: ViewSpec, metrics: ImageMetrics) -> dict:
+    return {
+        "frame_index": spec.frame_index,
+        "timestamp_s": spec.timestamp_s,
+        "kind": spec.kind,
+        "sampled": spec.sampled,
+        "psnr_db": jsonable_float(metrics.psnr_db),
+        "ssim": metrics.ssim,
+        "depth_l1_cm": metrics.depth_l1_cm,
+        "lpips": metrics.lpips,
+    }
+
+
+def _metrics_of(record: dict) -> ImageMetrics:
+    return ImageMetrics(
+        psnr_db=float(record["psnr_db"]),
+        ssim=float(record["ssim"]),
+        depth_l1_cm=record["depth_l1_cm"],
+        lpips=record["lpips"],
+    )
+
+
+def group_records(views: list[dict]) -> dict[str, list[dict]]:
+    """The per-view records of :func:`evaluate_run` by group key (:data:`VIEW_GROUPS` order)."""
+    groups: dict[str, list[dict]] = {key: [] for key in VIEW_GROUPS}
+    for record in views:
+        for key in view_groups(record["kind"], record["sampled"]):
+            groups[key].append(record)
+    return groups
+
+
+def summarise_group(records: list[dict]) -> dict:
+    """Means over a group's views: ``n``, ``psnr_db``, ``ssim``, ``depth_l1_cm`` (None without
+    depth), ``lpips`` (:data:`LPIPS_NOT_AVAILABLE` without weights); only ``n`` when empty."""
+    if not records:
+        return {"n": 0}
+    metrics = [_metrics_of(r) for r in records]
+    depths = [m.depth_l1_cm for m in metrics if m.depth_l1_cm is not None]
+    lpips = [m.lpips for m in metrics if m.lpips is not None]
+    return {
+        "n": len(records),
+        "psnr_db": jsonable_float(float(np.mean([m.psnr_db for m in metrics]))),
+        "ssim": float(np.mean([m.ssim for m in metrics])),
+        "depth_l1_cm": float(np.mean(depths)) if depths else None,
+        "lpips": float(np.mean(lpips)) if lpips else LPIPS_NOT_AVAILABLE,
+    }
+
+
+def rendering_table(evaluation: dict) -> str:
+    """The text table of an :func:`evaluate_run` result's rendering groups, with the protocol line."""
+    rendering = evaluation["rendering"]
+    groups = group_records(rendering["views"])
+    table = format_rendering_table({VIEW_GROUPS[k]: [_metrics_of(r) for r in v] for k, v in groups.items()})
+    if rendering["every"] != RENDER_EVERY_N_FRAMES:
+        table += f"\n{rendering['protocol']}"
+    return table
+
+
+def _rendering_protocol(every: int) -> str:
+    line = rendering_protocol_line()
+    if every != RENDER_EVERY_N_FRAMES:
+        line += (
+            f" [departs from the pinned protocol: every {every}th frame "
+            f"instead of every {RENDER_EVERY_N_FRAMES}th]"
+        )
+    return line
+
+
+def _camera_dict(camera: Camera) -> dict:
+    return {
+        "fx": camera.fx,
+        "fy": camera.fy,
+        "cx": camera.cx,
+        "cy": camera.cy,
+        "width": camera.width,
+        "height": camera.height,
+    }
+
+
+def evaluate_run(
+    run_dir: str | Path,
+    sequence: Sequence,
+    *,
+    every: int = RENDER_EVERY_N_FRAMES,
+    backend: str = "auto",
+    lpips_weights_dir: str | Path | None = None,
+    write_metrics: bool = True,
+) -> dict:
+    """Evaluates a finished run against its dataset (see the module docstring) and, unless
+    ``write_metrics`` is false, merges the result into the run's ``metrics.json`` as ``"evaluation"``.
+
+    Args:
+        run_dir: the run folder (``trajectory.txt``, ``keyframes.txt``, ``map.ply``).
+        sequence: the dataset the run was made on (held-out views when it has ``heldout()``).
+        every: render every ``every``-th frame (the protocol's 5).
+        backend: :func:`mgslam.render.render` backend.
+        lpips_weights_dir: where to look first for the LPIPS weights.
+
+    Returns:
+        JSON-ready dict: ``protocol``, ``dataset``, ``run`` (frames, keyframes, Gaussians, map size),
+        ``trajectory`` (:meth:`TrajectoryEvaluation.to_dict` or None) and ``trajectory_note``,
+        ``rendering`` (``protocol``, ``every``, ``backend``, ``groups`` (:func:`summarise_group`
+        per :data:`VIEW_GROUPS` key), ``views`` (one record per rendered view), ``heldout_note``),
+        ``elapsed_s``.
+
+    Raises:
+        DatasetError: a run file or a frame is missing or malformed.
+        EvaluationError: ``every`` < 1, or the run and the sequence share no frame.
+    """
+    if every < 1:
+        raise EvaluationError(f"render every N-th frame needs N >= 1, got {every}")
+    start = time.perf_counter()
+    run = read_run(run_dir)
+    n_gaussians = len(run.gaussians)  # reads map.ply: a missing or bad map fails before any work
+    trajectory, trajectory_note = evaluate_run_trajectory(run, sequence)
+    views = select_views(run, sequence.timestamps, every)
+    if not views:
+        raise EvaluationError(
+            f"{run.root}: no frame of {sequence.path} has a pose in trajectory.txt or keyframes.txt "
+            "(was the run made on this dataset?)"
+        )
+    heldout_note = ""
+    heldout = sequence.heldout() if callable(getattr(sequence, "heldout", None)) else None
+    if heldout is None:
+        heldout_note = "no held-out views in the dataset"
+    elif trajectory is None:
+        heldout_note = "held-out views need the ATE alignment, which needs ground truth"
+    camera = sequence.camera
+    records = []
+    jobs = [(sequence, v) for v in views]
+    if heldout is not None and trajectory is not None:
+        jobs += [(heldout, v) for v in heldout_views(heldout, est_from_gt_alignment(trajectory))]
+    for source, spec in jobs:
+        view = render_view(run, source.camera, spec, source[spec.frame_index], backend=backend)
+        records.append(_view_record(spec, score_view(view, lpips_weights_dir=lpips_weights_dir)))
+    groups = group_records(records)
+    lpips_found = find_lpips_weights(lpips_weights_dir) is not None
+    evaluation = {
+        "protocol": EVALUATION_PROTOCOL,
+        "dataset": {
+            "path": str(sequence.path),
+            "name": sequence.name,
+            "format": sequence.format_name,
+            "n_frames": len(sequence),
+            "n_heldout": 0 if heldout is None else len(heldout),
+            "camera": _camera_dict(camera),
+        },
+        "run": {
+            "path": str(run.root),
+            "n_poses": len(run.timestamps_s),
+            "n_keyframes": len(run.keyframe_timestamps_s),
+            "n_gaussians": n_gaussians,
+            "map_ply_mb": run.map_ply_bytes / 1e6,
+        },
+        "trajectory": None if trajectory is None else trajectory.to_dict(),
+        "trajectory_note": trajectory_note,
+        "rendering": {
+            "protocol": _rendering_protocol(every),
+            "every": every,
+            "backend": resolve_backend(backend, run.gaussians.means.device),
+            "colour_pixels": COLOUR_MASK_RULE,
+            "depth": DEPTH_RULE,
+            "lpips": "AlexNet v0.1 (local weights)" if lpips_found else LPIPS_NOT_AVAILABLE,
+            "groups": {key: summarise_group(items) for key, items in groups.items()},
+            "views": records,
+            "heldout_note": heldout_note,
+        },
+        "elapsed_s": time.perf_counter() - start,
+    }
+    logger.info("evaluated %s: %d views in %.1f s", run.root, len(records), evaluation["elapsed_s"])
+    if write_metrics:
+        RunDirectory(run.root).write_metrics({"evaluation": evaluation})
+    return evaluation
