@@ -301,7 +301,7 @@ class Tracker:
         cam_from_world = predicted if predicted is not None else np.eye(4)
         self._history.append((float(frame.timestamp), None, cam_from_world, STATE_LOST))
         timings["total"] = (time.perf_counter() - t0) * 1e3
-        return TrackResult(invert(cam_from_world), STATE_LOST, timings=timings)
+        return TrackResult(invert(cam_from_world), STATE_LOST, timings_ms=timings)
 
     def _update_motion(self, cur: _Current) -> None:
         if (

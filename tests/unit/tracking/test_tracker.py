@@ -1,0 +1,89 @@
+"""End-to-end tracking on a short real sequence (ICL-NUIM office kt0, ../shared/data)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mgslam.config.tracking import tracking_preset
+from mgslam.datasets import open_sequence
+from mgslam.errors import ConfigError
+from mgslam.eval.trajectory import absolute_trajectory_error, associate_poses
+from mgslam.tracking import STATE_INIT, STATE_LOST, STATE_OK, Tracker
+from mgslam.types import Camera
+
+pytestmark = pytest.mark.shared_data
+
+
+def _ate_m(sequence, timestamps, poses) -> float:
+    gt_ts, gt_poses = sequence.ground_truth()
+    pairs = associate_poses(gt_ts, gt_poses, timestamps, poses)
+    return absolute_trajectory_error(pairs.gt_world_from_cam, pairs.est_world_from_cam).stats.rmse
+
+
+@pytest.fixture
+def icl(shared_sequence):
+    return open_sequence(shared_sequence("icl_office_kt0"))
+
+
+def test_tracks_36_frames_of_icl_within_1cm(icl):
+    # Every third frame: faster motion, so that keyframes are made and bundle-adjusted.
+    with Tracker(icl.camera, tracking_preset("fast")) as tracker:
+        results = [tracker.track(icl[i]) for i in range(0, 108, 3)]
+        timestamps, poses, states = tracker.trajectory()
+        keyframes = tracker.keyframes()
+        points = tracker.map_points()
+    assert results[0].state == STATE_INIT and results[0].is_keyframe
+    assert all(r.state == STATE_OK for r in results[1:])
+    assert min(r.n_point_inliers for r in results[1:]) >= 100
+    assert states == [r.state for r in results]
+    assert _ate_m(icl, timestamps, poses) < 0.01
+    # The online estimates are close to the final (bundle-adjusted) trajectory.
+    online = np.array([r.world_from_cam for r in results])
+    assert _ate_m(icl, timestamps, online) < 0.015
+    assert keyframes[0].id == 0 and len(keyframes) >= 3
+    np.testing.assert_allclose(keyframes[0].world_from_cam, np.eye(4), atol=1e-12)
+    assert len(points) > 500 and np.isfinite(points).all()
+    assert {"extract", "track", "local_map", "total"} <= set(results[5].timings_ms)
+
+
+def test_black_and_depthless_frames_are_lost_and_tracking_continues(icl):
+    frames = [icl[i] for i in range(16)]
+    black, no_depth = 6, 10
+    frames[black] = dataclasses.replace(frames[black], rgb=np.zeros_like(frames[black].rgb))
+    frames[no_depth] = dataclasses.replace(frames[no_depth], depth=np.zeros_like(frames[no_depth].depth))
+    config = dataclasses.replace(tracking_preset("fast"), offline=False)
+    tracker = Tracker(icl.camera, config)
+    try:
+        results = [tracker.track(f) for f in frames]
+        tracker.wait_for_mapping(timeout_s=60)
+        updates = tracker.pop_pose_updates()
+        timestamps, poses, states = tracker.trajectory()
+    finally:
+        tracker.close()
+    lost = [i for i, r in enumerate(results) if r.state == STATE_LOST]
+    assert lost == [black, no_depth]
+    assert all(np.isfinite(r.world_from_cam).all() for r in results)
+    ok = [i for i, s in enumerate(states) if s != STATE_LOST]
+    assert len(ok) == 14 and states[0] == STATE_INIT
+    assert _ate_m(icl, timestamps[ok], poses[ok]) < 0.01
+    # Lost frames report the motion-model prediction, which is close on this smooth sequence.
+    assert _ate_m(icl, timestamps, poses) < 0.02
+    assert all(np.isfinite(p).all() for p in updates.values())
+    assert tracker.pop_pose_updates() == {}
+
+
+def test_a_sequence_starting_without_depth_initialises_later(icl):
+    frames = [icl[i] for i in range(4)]
+    frames[0] = dataclasses.replace(frames[0], depth=np.zeros_like(frames[0].depth))
+    with Tracker(icl.camera, tracking_preset("fast")) as tracker:
+        states = [tracker.track(f).state for f in frames]
+    assert states == [STATE_LOST, STATE_INIT, STATE_OK, STATE_OK]
+
+
+def test_distorted_camera_is_rejected():
+    camera = Camera(500.0, 500.0, 319.5, 239.5, 640, 480, distortion=(0.1, 0.0, 0.0, 0.0))
+    with pytest.raises(ConfigError, match="undistort"):
+        Tracker(camera)
