@@ -17,7 +17,7 @@ from mgslam import __version__
 from mgslam.errors import MgslamError
 
 #: Subcommand modules, in the order ``mgslam --help`` lists them.
-COMMAND_MODULES = ("mgslam.cli.build_info", "mgslam.cli.eval", "mgslam.cli.info")
+COMMAND_MODULES = ("mgslam.cli.run", "mgslam.cli.build_info", "mgslam.cli.eval", "mgslam.cli.info")
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -38,8 +38,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _configure_logging(verbosity: int) -> None:
+    """stderr shows warnings (-v: info, -vv: debug); INFO records still reach a run's log.txt."""
     level = logging.WARNING if verbosity == 0 else logging.INFO if verbosity == 1 else logging.DEBUG
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setLevel(level)
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    root = logging.getLogger()
+    root.addHandler(handler)
+    root.setLevel(min(level, logging.INFO))
 
 
 def main(argv: list[str] | None = None) -> int:
