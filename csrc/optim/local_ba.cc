@@ -16,6 +16,9 @@ using Mat63 = Eigen::Matrix<double, 6, 3>;
 using MatX = Eigen::MatrixXd;
 using VecX = Eigen::VectorXd;
 
+// LM stops once an accepted step lowers the cost by less than this fraction.
+constexpr double kRelativeDecrease = 1e-6;
+
 // A (block, row slot) pair attached to one landmark: slot 0 = every row of a point block or
 // row 0 of a line block, slot 1 = row 1 of a line block.
 struct Entry {
@@ -227,8 +230,8 @@ OptimStats local_bundle_adjustment(const Settings& s, const std::vector<Block>& 
           std::copy(t_new.begin(), t_new.end(), t);
           std::copy(lm_new.begin(), lm_new.end(), lms);
           lambda = std::max(lambda / 3.0, 1e-12);
+          if (step_sq < 1e-20 || cost - cost_new <= kRelativeDecrease * cost) it = s.iterations;  // converged
           cost = p.cost(R, t, lms, robust, &lin);
-          if (step_sq < 1e-20) it = s.iterations;  // converged
         } else {
           lambda *= 4.0;
         }

@@ -7,6 +7,9 @@
 namespace mgslam::optim {
 namespace {
 
+// An LM round stops once an accepted step lowers the cost by less than this fraction.
+constexpr double kRelativeDecrease = 1e-6;
+
 // Robust cost at (R, t) over the active blocks; fills H, g when given.
 double accumulate(const Settings& s, const std::vector<Block>& blocks, const std::vector<uint8_t>& active,
                   const Vec3* lms, const Mat3& R, const Vec3& t, bool robust, Mat6* H, Vec6* g) {
@@ -21,11 +24,10 @@ double accumulate(const Settings& s, const std::vector<Block>& blocks, const std
     if (!H || lin.w_info == 0.0) continue;
     for (int r = 0; r < lin.ev.dim; ++r) {
       const Vec6 j = lin.J_pose.row(r).transpose();
-      H->selfadjointView<Eigen::Lower>().rankUpdate(j, lin.w_info);
+      H->noalias() += (lin.w_info * j) * j.transpose();
       *g += (lin.w_info * lin.ev.e[r]) * j;
     }
   }
-  if (H) *H = H->selfadjointView<Eigen::Lower>();
   return cost;
 }
 
@@ -46,7 +48,7 @@ OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, co
     double lambda = 1e-5 * std::max(1.0, H.diagonal().maxCoeff());
     for (int it = 0; it < s.iterations; ++it) {
       ++st.iterations;
-      bool accepted = false;
+      bool accepted = false, converged = false;
       Vec6 step = Vec6::Zero();
       for (int attempt = 0; attempt < 8 && !accepted; ++attempt) {
         Mat6 A = H;
@@ -58,6 +60,7 @@ OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, co
         const double cost_new = accumulate(s, blocks, active, lms, R_new, t_new, robust, &H_new, &g_new);
         if (cost_new <= cost) {
           accepted = true;
+          converged = cost - cost_new <= kRelativeDecrease * cost;
           R = R_new;
           t = t_new;
           H = H_new;
@@ -68,7 +71,7 @@ OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, co
           lambda *= 4.0;
         }
       }
-      if (!accepted || step.norm() < 1e-10) break;
+      if (!accepted || converged || step.norm() < 1e-10) break;
     }
     st.final_cost = cost;
     // Classify every candidate block at the new pose: outliers may come back, as in ORB-SLAM.
