@@ -275,14 +275,15 @@ class Tracker:
         )
 
     def _unusable(self, frame: Frame) -> str | None:
-        depth = np.asarray(frame.depth)
-        rgb = np.asarray(frame.rgb)
-        if depth.size == 0 or rgb.size == 0:
+        """Why a frame cannot be tracked (None if it can); checked on a 1/16 subsample."""
+        depth = np.asarray(frame.depth)[::4, ::4]
+        grey = np.asarray(frame.rgb)[::4, ::4, 1]
+        if depth.size == 0 or grey.size == 0:
             return "empty image"
-        valid = np.count_nonzero(np.isfinite(depth) & (depth > 0)) / depth.size
+        valid = np.count_nonzero(depth > 0) / depth.size  # NaN > 0 is False
         if valid < self.config.min_valid_depth_fraction:
             return f"only {100 * valid:.1f}% valid depth"
-        if float(rgb[::4, ::4].std()) < self.config.min_image_std:
+        if float(grey.std()) < self.config.min_image_std:
             return "black (uniform) image"
         return None
 
