@@ -1,5 +1,6 @@
 """``mgslam eval traj GT EST``: ATE and RPE of an estimated trajectory, table, plot and JSON;
-``mgslam eval protocol``: the pinned evaluation protocol."""
+``mgslam eval protocol``: the pinned evaluation protocol; ``mgslam eval run``: see
+:mod:`mgslam.cli.evaluate_run`."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import argparse
 import json
 from pathlib import Path
 
+from mgslam.cli import evaluate_run
 from mgslam.eval.protocol import ATE_MAX_DT_S
 from mgslam.eval.trajectory import RPE_DELTA_UNITS
 
@@ -51,6 +53,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     traj.set_defaults(handler=run_traj)
     protocol = targets.add_parser("protocol", help="print the pinned evaluation protocol")
     protocol.set_defaults(handler=run_protocol)
+    evaluate_run.register(targets)
 
 
 def run_protocol(args: argparse.Namespace) -> int:

@@ -140,18 +140,23 @@ def _background(config_path: Path) -> tuple[float, float, float]:
 
 
 def read_run(run_dir: str | Path) -> RunFiles:
-    """Reads the trajectory and keyframes of a finished run (its map on first use of ``gaussians``).
+    """Reads the trajectory and keyframes of a finished run (its map on first use of ``gaussians``);
+    a missing ``keyframes.txt`` means no keyframes.
 
     Raises:
-        DatasetError: the folder, trajectory.txt or keyframes.txt is missing or malformed (naming
-            the file); ``gaussians`` raises it for map.ply.
+        DatasetError: the folder or trajectory.txt is missing, or a file is malformed (naming the
+            file); ``gaussians`` raises it for map.ply.
     """
     root = Path(run_dir)
     if not root.is_dir():
         raise DatasetError(f"{root}: run folder not found")
     files = RunDirectory(root)
     timestamps_s, world_from_cam = read_tum_trajectory(files.trajectory)
-    keyframe_timestamps_s, keyframe_world_from_cam = read_tum_trajectory(files.keyframes)
+    if files.keyframes.is_file():
+        keyframe_timestamps_s, keyframe_world_from_cam = read_tum_trajectory(files.keyframes)
+    else:  # a run without keyframes writes none
+        logger.warning("%s not found: evaluating a run without keyframes", files.keyframes)
+        keyframe_timestamps_s, keyframe_world_from_cam = np.zeros(0), np.zeros((0, 4, 4))
     return RunFiles(
         root=root,
         timestamps_s=timestamps_s,
@@ -380,8 +385,11 @@ def summarise_group(records: list[dict]) -> dict:
 
 
 def rendering_table(evaluation: dict) -> str:
-    """The text table of an :func:`evaluate_run` result's rendering groups, with the protocol line."""
+    """The text table of an :func:`evaluate_run` result's rendering groups, with the protocol line
+    (the reason when there is no rendering part)."""
     rendering = evaluation["rendering"]
+    if rendering is None:
+        return evaluation["rendering_note"]
     groups = group_records(rendering["views"])
     table = format_rendering_table({VIEW_GROUPS[k]: [_metrics_of(r) for r in v] for k, v in groups.items()})
     if rendering["every"] != RENDER_EVERY_N_FRAMES:
@@ -410,6 +418,60 @@ def _camera_dict(camera: Camera) -> dict:
     }
 
 
+def heldout_sequence(sequence: Sequence) -> Sequence | None:
+    """The held-out views of a sequence (synthetic data: ``heldout()``), or None."""
+    return sequence.heldout() if callable(getattr(sequence, "heldout", None)) else None
+
+
+def evaluate_rendering(
+    run: RunFiles,
+    sequence: Sequence,
+    trajectory: TrajectoryEvaluation | None,
+    *,
+    every: int = RENDER_EVERY_N_FRAMES,
+    backend: str = "auto",
+    lpips_weights_dir: str | Path | None = None,
+) -> dict:
+    """Renders and scores the views of :func:`select_views` and the held-out views (when the
+    sequence has them and ``trajectory`` gives the alignment); the ``rendering`` part of
+    :func:`evaluate_run`.
+
+    Raises:
+        EvaluationError: no frame of the sequence has a pose in the run.
+    """
+    views = select_views(run, sequence.timestamps, every)
+    if not views:
+        raise EvaluationError(
+            f"{run.root}: no frame of {sequence.path} has a pose in trajectory.txt or keyframes.txt "
+            "(was the run made on this dataset?)"
+        )
+    heldout = heldout_sequence(sequence)
+    jobs = [(sequence, v) for v in views]
+    heldout_note = ""
+    if heldout is None:
+        heldout_note = "no held-out views in the dataset"
+    elif trajectory is None:
+        heldout_note = "held-out views need the ATE alignment, which needs ground truth"
+    else:
+        jobs += [(heldout, v) for v in heldout_views(heldout, est_from_gt_alignment(trajectory))]
+    records = []
+    for source, spec in jobs:
+        view = render_view(run, source.camera, spec, source[spec.frame_index], backend=backend)
+        records.append(_view_record(spec, score_view(view, lpips_weights_dir=lpips_weights_dir)))
+    lpips_found = find_lpips_weights(lpips_weights_dir) is not None
+    return {
+        "protocol": _rendering_protocol(every),
+        "every": every,
+        "backend": resolve_backend(backend, run.gaussians.means.device),
+        "colour_pixels": COLOUR_MASK_RULE,
+        "depth": DEPTH_RULE,
+        "lpips": "AlexNet v0.1 (local weights)" if lpips_found else LPIPS_NOT_AVAILABLE,
+        "groups": {key: summarise_group(items) for key, items in group_records(records).items()},
+        "views": records,
+        "heldout_note": heldout_note,
+    }
+
+
 def evaluate_run(
     run_dir: str | Path,
     sequence: Sequence,
@@ -430,11 +492,12 @@ def evaluate_run(
         lpips_weights_dir: where to look first for the LPIPS weights.
 
     Returns:
-        JSON-ready dict: ``protocol``, ``dataset``, ``run`` (frames, keyframes, Gaussians, map size),
-        ``trajectory`` (:meth:`TrajectoryEvaluation.to_dict` or None) and ``trajectory_note``,
-        ``rendering`` (``protocol``, ``every``, ``backend``, ``groups`` (:func:`summarise_group`
-        per :data:`VIEW_GROUPS` key), ``views`` (one record per rendered view), ``heldout_note``),
-        ``elapsed_s``.
+        JSON-ready dict: ``protocol``, ``dataset``, ``run`` (poses, keyframes, Gaussians, map.ply
+        size), ``trajectory`` (:meth:`TrajectoryEvaluation.to_dict`, or None) and
+        ``trajectory_note``, ``rendering`` (:func:`evaluate_rendering`: ``protocol``, ``every``,
+        ``backend``, ``groups`` (:func:`summarise_group` per :data:`VIEW_GROUPS` key), ``views``
+        (one record per rendered view), ``heldout_note``; None for a run without ``map.ply``) and
+        ``rendering_note``, ``elapsed_s``.
 
     Raises:
         DatasetError: a run file or a frame is missing or malformed.
@@ -444,30 +507,18 @@ def evaluate_run(
         raise EvaluationError(f"render every N-th frame needs N >= 1, got {every}")
     start = time.perf_counter()
     run = read_run(run_dir)
-    n_gaussians = len(run.gaussians)  # reads map.ply: a missing or bad map fails before any work
+    has_map = run.map_ply.is_file()
+    n_gaussians = len(run.gaussians) if has_map else 0  # a bad map.ply fails before any work
     trajectory, trajectory_note = evaluate_run_trajectory(run, sequence)
-    views = select_views(run, sequence.timestamps, every)
-    if not views:
-        raise EvaluationError(
-            f"{run.root}: no frame of {sequence.path} has a pose in trajectory.txt or keyframes.txt "
-            "(was the run made on this dataset?)"
+    rendering, rendering_note = (
+        None,
+        f"{run.map_ply}: not found (a run without mapping); no rendering metrics",
+    )
+    if has_map:
+        rendering_note = ""
+        rendering = evaluate_rendering(
+            run, sequence, trajectory, every=every, backend=backend, lpips_weights_dir=lpips_weights_dir
         )
-    heldout_note = ""
-    heldout = sequence.heldout() if callable(getattr(sequence, "heldout", None)) else None
-    if heldout is None:
-        heldout_note = "no held-out views in the dataset"
-    elif trajectory is None:
-        heldout_note = "held-out views need the ATE alignment, which needs ground truth"
-    camera = sequence.camera
-    records = []
-    jobs = [(sequence, v) for v in views]
-    if heldout is not None and trajectory is not None:
-        jobs += [(heldout, v) for v in heldout_views(heldout, est_from_gt_alignment(trajectory))]
-    for source, spec in jobs:
-        view = render_view(run, source.camera, spec, source[spec.frame_index], backend=backend)
-        records.append(_view_record(spec, score_view(view, lpips_weights_dir=lpips_weights_dir)))
-    groups = group_records(records)
-    lpips_found = find_lpips_weights(lpips_weights_dir) is not None
     evaluation = {
         "protocol": EVALUATION_PROTOCOL,
         "dataset": {
@@ -475,32 +526,23 @@ def evaluate_run(
             "name": sequence.name,
             "format": sequence.format_name,
             "n_frames": len(sequence),
-            "n_heldout": 0 if heldout is None else len(heldout),
-            "camera": _camera_dict(camera),
+            "n_heldout": len(heldout_sequence(sequence) or ()),
+            "camera": _camera_dict(sequence.camera),
         },
         "run": {
             "path": str(run.root),
             "n_poses": len(run.timestamps_s),
             "n_keyframes": len(run.keyframe_timestamps_s),
             "n_gaussians": n_gaussians,
-            "map_ply_mb": run.map_ply_bytes / 1e6,
+            "map_ply_mb": run.map_ply_bytes / 1e6 if has_map else None,
         },
         "trajectory": None if trajectory is None else trajectory.to_dict(),
         "trajectory_note": trajectory_note,
-        "rendering": {
-            "protocol": _rendering_protocol(every),
-            "every": every,
-            "backend": resolve_backend(backend, run.gaussians.means.device),
-            "colour_pixels": COLOUR_MASK_RULE,
-            "depth": DEPTH_RULE,
-            "lpips": "AlexNet v0.1 (local weights)" if lpips_found else LPIPS_NOT_AVAILABLE,
-            "groups": {key: summarise_group(items) for key, items in groups.items()},
-            "views": records,
-            "heldout_note": heldout_note,
-        },
+        "rendering": rendering,
+        "rendering_note": rendering_note,
         "elapsed_s": time.perf_counter() - start,
     }
-    logger.info("evaluated %s: %d views in %.1f s", run.root, len(records), evaluation["elapsed_s"])
+    logger.info("evaluated %s in %.1f s", run.root, evaluation["elapsed_s"])
     if write_metrics:
         RunDirectory(run.root).write_metrics({"evaluation": evaluation})
     return evaluation

@@ -111,7 +111,7 @@ def test_heldout_poses_are_ground_truth_moved_into_the_estimate_frame(exact_run,
 def test_metrics_json_gets_the_evaluation_and_keeps_other_keys(exact_run):
     root, evaluation = exact_run
     metrics = _strict_json((root / "metrics.json").read_text())
-    assert metrics["fps"] == 3.2 and "timings" in metrics  # written by the run, kept
+    assert metrics["run"]["tracking_fps"] == 3.2 and "timings_ms" in metrics  # written by the run, kept
     stored = metrics["evaluation"]
     assert set(stored) == {
         "protocol",
@@ -120,6 +120,7 @@ def test_metrics_json_gets_the_evaluation_and_keeps_other_keys(exact_run):
         "trajectory",
         "trajectory_note",
         "rendering",
+        "rendering_note",
         "elapsed_s",
     }
     assert stored["protocol"] == EVALUATION_PROTOCOL
@@ -188,15 +189,35 @@ def test_without_ground_truth_the_trajectory_and_heldout_parts_say_why(tmp_path,
     assert evaluation["rendering"]["groups"]["training_views"]["n"] == 2
 
 
+def test_a_run_without_map_or_keyframes_still_gets_its_trajectory_evaluated(tmp_path, sequence):
+    root = write_run(tmp_path / "run")
+    (root / "map.ply").unlink()
+    (root / "keyframes.txt").unlink()
+    evaluation = evaluate_run(root, sequence)
+    assert evaluation["rendering"] is None and "map.ply: not found" in evaluation["rendering_note"]
+    assert rendering_table(evaluation) == evaluation["rendering_note"]
+    assert evaluation["run"]["n_keyframes"] == 0 and evaluation["run"]["map_ply_mb"] is None
+    assert (
+        evaluation["trajectory"]["ate_m"]["rmse"] < 1e-6
+        and evaluation["trajectory"]["keyframe_ate_m"] is None
+    )
+    assert "keyframe ATE needs at least 3 keyframes" in evaluation["trajectory_note"]
+
+
 def test_bad_run_folders_fail_with_one_sentence_naming_the_file(tmp_path, sequence):
     with pytest.raises(DatasetError, match="run folder not found"):
         evaluate_run(tmp_path / "missing", sequence)
     root = write_run(tmp_path / "run")
-    (root / "map.ply").unlink()
-    with pytest.raises(DatasetError, match=r"map\.ply: Gaussian PLY file not found"):
+    (root / "map.ply").write_bytes(
+        b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n"
+    )
+    with pytest.raises(DatasetError, match=r"map\.ply: not a 3DGS PLY, missing properties y, z"):
         evaluate_run(root, sequence)
     (root / "keyframes.txt").write_text("0.0 1 2 3\n")
     with pytest.raises(DatasetError, match=r"keyframes\.txt:1: expected 8 numbers"):
+        evaluate_run(root, sequence)
+    (root / "trajectory.txt").unlink()
+    with pytest.raises(DatasetError, match=r"trajectory\.txt: trajectory file not found"):
         evaluate_run(root, sequence)
 
 

@@ -108,7 +108,8 @@ def write_dataset(root: Path, *, heldout: bool = True) -> Path:
 def write_run(
     root: Path, *, est_from_gt: np.ndarray = EST_FROM_GT, non_keyframe_offset_m: float = 0.0
 ) -> Path:
-    """A run folder on :func:`write_dataset`'s sequence: trajectory, keyframes, map.ply, metrics.json.
+    """A run folder on :func:`write_dataset`'s sequence: trajectory, keyframes, map.ply, metrics.json
+    (run figures and timings).
 
     Args:
         est_from_gt: the estimate's world frame relative to the ground truth's.
@@ -135,26 +136,17 @@ def write_run(
         anchor_kf=np.zeros(n, np.int32),
     )
     write_gaussian_ply(run.map_ply, arrays)
-    run.write_metrics(
+    timing = {"count": 12, "mean_ms": 21.5, "median_ms": 20.0, "p95_ms": 30.1, "total_ms": 258.0}
+    run.write_metrics(  # the shape SlamSystem writes
         {
-            "timings": {
-                "tracking": {
-                    "count": 12,
-                    "mean_ms": 21.5,
-                    "median_ms": 20.0,
-                    "p95_ms": 30.1,
-                    "total_ms": 258.0,
-                },
-                "mapping": {
-                    "count": 4,
-                    "mean_ms": 950.0,
-                    "median_ms": 940.0,
-                    "p95_ms": 990.0,
-                    "total_ms": 3800.0,
-                },
+            "run": {
+                "n_frames": N_FRAMES,
+                "n_keyframes": len(KEYFRAMES),
+                "tracking_fps": 3.2,
+                "complete": True,
             },
-            "fps": 3.2,
-            "map_size_mb": 0.05,
+            "timings_ms": {"tracking": {"features": timing, "pose": {**timing, "mean_ms": 950.0}}},
+            "mapping": {"map_size_mb": 0.05, "ms_per_keyframe": 123.4, "refine": {"iters": 10}},
         }
     )
     return root

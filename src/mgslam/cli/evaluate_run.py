@@ -1,0 +1,73 @@
+"""``mgslam eval run RUN_DIR DATA``: evaluate a finished run against its dataset (trajectory and
+rendering under the pinned protocol), merge the result into metrics.json and write report.html."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from mgslam.errors import ConfigError
+from mgslam.eval.protocol import RENDER_EVERY_N_FRAMES
+
+
+def register(targets: argparse._SubParsersAction) -> None:
+    """Adds the ``run`` target to the ``mgslam eval`` sub-parsers."""
+    parser = targets.add_parser(
+        "run",
+        help="evaluate a run folder against its dataset (ATE, PSNR/SSIM/depth L1) and write report.html",
+        description="Reads RUN_DIR/trajectory.txt, keyframes.txt and map.ply, computes the all-frame and "
+        "keyframe ATE against DATA's ground truth, renders the map at every Nth frame, every keyframe "
+        "and the held-out views, prints the tables, adds them to RUN_DIR/metrics.json under "
+        "'evaluation' and writes RUN_DIR/report.html.",
+    )
+    parser.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="run folder written by `mgslam run`")
+    parser.add_argument("data", type=Path, metavar="DATA", help="the dataset folder the run was made on")
+    parser.add_argument(
+        "--every",
+        type=int,
+        default=RENDER_EVERY_N_FRAMES,
+        metavar="N",
+        help=f"render every Nth frame (default {RENDER_EVERY_N_FRAMES}, the pinned protocol)",
+    )
+    parser.add_argument(
+        "--backend", default="auto", help="render backend: auto, cpu, torch or gsplat (default auto)"
+    )
+    parser.add_argument(
+        "--depth-scale", type=float, metavar="UNITS", help="depth units per metre, overriding the dataset's"
+    )
+    parser.add_argument("--lpips-dir", type=Path, metavar="DIR", help="folder holding the LPIPS weight files")
+    parser.add_argument("--no-report", action="store_true", help="do not write report.html")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mgslam.datasets import open_sequence
+    from mgslam.eval.report import write_report
+    from mgslam.eval.run_evaluation import evaluate_run, evaluate_run_trajectory, read_run, rendering_table
+    from mgslam.eval.trajectory import format_trajectory_table
+    from mgslam.render import BACKENDS
+
+    if args.backend not in BACKENDS:
+        raise ConfigError(f"--backend must be one of {', '.join(BACKENDS)}, got {args.backend!r}")
+    sequence = open_sequence(args.data, depth_scale=args.depth_scale)
+    evaluation = evaluate_run(
+        args.run_dir, sequence, every=args.every, backend=args.backend, lpips_weights_dir=args.lpips_dir
+    )
+    run_info = evaluation["run"]
+    print(f"run               {args.run_dir}")
+    print(f"dataset           {args.data} ({evaluation['dataset']['format']}, {len(sequence)} frames)")
+    size = "no map.ply" if run_info["map_ply_mb"] is None else f"{run_info['map_ply_mb']:.2f} MB"
+    print(
+        f"map               {run_info['n_gaussians']} Gaussians, {size}; "
+        f"{run_info['n_keyframes']} keyframes, {run_info['n_poses']} poses"
+    )
+    trajectory, note = evaluate_run_trajectory(read_run(args.run_dir), sequence)
+    if trajectory is not None:
+        print(format_trajectory_table(trajectory))
+    if note:
+        print(f"note              {note}")
+    print(rendering_table(evaluation))
+    print(f"metrics           {args.run_dir / 'metrics.json'} (key 'evaluation')")
+    if not args.no_report:
+        print(f"report            {write_report(args.run_dir, evaluation, sequence, backend=args.backend)}")
+    return 0

@@ -1,0 +1,445 @@
+"""``report.html`` of a run: one self-contained page (inline CSS, PNGs embedded as base64).
+
+Sections: the run summary (dataset, frames, keyframes, Gaussians, map size, timings per stage
+and the other figures of ``metrics.json``), the pinned evaluation protocol, the trajectory against
+the ground truth (top view and ATE over time, :mod:`mgslam.eval.plots`) with its table, the
+rendering table per group of views, PSNR per keyframe, and a grid of views (captured | rendered |
+rendered depth | colour error) for the worst, median and best sampled views and a held-out view.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import math
+import tempfile
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from mgslam.datasets.base import Sequence
+from mgslam.errors import EvaluationError
+from mgslam.eval.image import LPIPS_NOT_AVAILABLE
+from mgslam.eval.plots import plot_trajectory_evaluation
+from mgslam.eval.run_evaluation import (
+    VIEW_GROUPS,
+    RenderedView,
+    RunFiles,
+    ViewSpec,
+    est_from_gt_alignment,
+    evaluate_run_trajectory,
+    group_records,
+    heldout_sequence,
+    heldout_views,
+    read_run,
+    render_view,
+    select_views,
+)
+from mgslam.eval.trajectory import ErrorStats, TrajectoryEvaluation
+from mgslam.pipeline.run_dir import RunDirectory
+from mgslam.utils.atomic import atomic_write_text
+
+#: Colour error shown in the view grid: mean absolute RGB difference, this value drawn as white.
+ERROR_DISPLAY_MAX = 0.25
+
+_CSS = """
+body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2em auto; max-width: 1200px;
+       padding: 0 1em; color: #1d2430; background: #fbfbfd; }
+h1 { font-size: 1.6em; margin-bottom: 0.2em; }
+h2 { font-size: 1.25em; margin-top: 1.8em; border-bottom: 1px solid #d5d9e0; padding-bottom: 0.2em; }
+p.meta { color: #5b6575; margin-top: 0; }
+table { border-collapse: collapse; margin: 0.6em 0 1em; font-size: 0.92em; }
+th, td { border: 1px solid #d5d9e0; padding: 0.3em 0.7em; text-align: right; }
+th { background: #eef1f6; }
+td.label, th.label { text-align: left; }
+pre { background: #f1f3f7; padding: 0.8em 1em; border-radius: 4px; font-size: 0.88em; white-space: pre-wrap; }
+img { max-width: 100%; border: 1px solid #d5d9e0; background: white; }
+.note { color: #8a5a00; }
+"""
+
+
+def _png_bytes(fig: Figure) -> bytes:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    return buffer.getvalue()
+
+
+def _img(png: bytes, alt: str) -> str:
+    data = base64.b64encode(png).decode("ascii")
+    return f'<img src="data:image/png;base64,{data}" alt="{html.escape(alt)}">'
+
+
+def _fmt(value, digits: int = 3) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, str):
+        return value
+    if isinstance(value, bool) or isinstance(value, int):
+        return str(value)
+    if not math.isfinite(value):
+        return str(value)
+    return f"{value:.{digits}f}"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    """An HTML table; the first column is a left-aligned label; cells are escaped here."""
+    head = "".join(
+        f'<th class="{"label" if i == 0 else ""}">{html.escape(h)}</th>' for i, h in enumerate(header)
+    )
+    body = "".join(
+        "<tr>"
+        + "".join(f'<td class="{"label" if i == 0 else ""}">{html.escape(c)}</td>' for i, c in enumerate(row))
+        + "</tr>"
+        for row in rows
+    )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+# ------------------------------------------------------------------------------------------ figures
+def trajectory_png(trajectory: TrajectoryEvaluation, title: str) -> bytes:
+    """The top view and ATE-over-time figure of :func:`mgslam.eval.plots.plot_trajectory_evaluation`."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = plot_trajectory_evaluation(trajectory, Path(folder) / "trajectory.png", title=title)
+        return path.read_bytes()
+
+
+def _psnr_values(records: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    index = np.array([r["frame_index"] for r in records], dtype=float)
+    psnr = np.array([float(r["psnr_db"]) for r in records])
+    return index, np.where(np.isfinite(psnr), psnr, np.nan)
+
+
+def psnr_png(evaluation: dict, dpi: int = 100) -> bytes:
+    """PSNR of every keyframe over the frame index, the sampled non-keyframes beside it, and the
+    held-out mean as a line."""
+    groups = group_records(evaluation["rendering"]["views"])
+    fig = Figure(figsize=(11, 3.8), dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    index, psnr = _psnr_values(groups["keyframes"])
+    ax.plot(index, psnr, "o-", color="tab:blue", ms=4, lw=1.2, label=f"keyframes ({len(index)})")
+    others = groups["non_keyframes"]
+    if others:
+        other_index, other_psnr = _psnr_values(others)
+        ax.plot(
+            other_index, other_psnr, "s", color="tab:orange", ms=4, label=f"non-keyframes ({len(others)})"
+        )
+    heldout = evaluation["rendering"]["groups"]["heldout_views"]
+    if heldout["n"]:
+        ax.axhline(
+            float(heldout["psnr_db"]),
+            color="tab:green",
+            ls="--",
+            lw=1,
+            label=f"held-out mean ({heldout['n']} views)",
+        )
+    exact = sum(not math.isfinite(float(r["psnr_db"])) for r in evaluation["rendering"]["views"])
+    title = "PSNR per keyframe"
+    if exact:
+        title += f" ({exact} exact renders, PSNR inf, not drawn)"
+    ax.set_title(title)
+    ax.set_xlabel("frame index")
+    ax.set_ylabel("PSNR [dB]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    return _png_bytes(fig)
+
+
+def view_grid_png(views: list[tuple[str, RenderedView]], dpi: int = 90) -> bytes:
+    """One row per view: captured | rendered | rendered depth | mean absolute colour error."""
+    fig = Figure(figsize=(13, 2.55 * len(views) + 0.3), dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.asarray(fig.subplots(len(views), 4, squeeze=False))
+    for row, (label, view) in zip(axes, views, strict=True):
+        captured = view.frame.rgb.astype(np.float64) / 255.0
+        depth = view.frame.depth[view.frame.depth > 0]
+        lo, hi = np.percentile(depth, [1, 99]) if depth.size else (0.0, float(view.depth_m.max()) or 1.0)
+        error = np.abs(view.rgb - captured).mean(axis=-1)
+        panels = [
+            (captured, {}, "captured"),
+            (view.rgb, {}, "rendered"),
+            (
+                view.depth_m,
+                {"cmap": "turbo", "vmin": lo, "vmax": max(hi, lo + 1e-6)},
+                f"rendered depth ({lo:.2f}–{hi:.2f} m)",
+            ),
+            (
+                error,
+                {"cmap": "inferno", "vmin": 0.0, "vmax": ERROR_DISPLAY_MAX},
+                f"|rendered − captured| (0–{ERROR_DISPLAY_MAX})",
+            ),
+        ]
+        for ax, (image, style, title) in zip(row, panels, strict=True):
+            ax.imshow(np.clip(image, 0, 1) if image.ndim == 3 else image, interpolation="nearest", **style)
+            ax.set_title(title, fontsize="small")
+            ax.set_xticks([])
+            ax.set_yticks([])
+        row[0].set_ylabel(label.replace(", ", "\n", 1), fontsize="small")
+    return _png_bytes(fig)
+
+
+# ------------------------------------------------------------------------------------------- views
+def choose_views(records: list[dict]) -> list[tuple[str, dict]]:
+    """``(label, record)`` of the worst, median and best sampled views by PSNR, then the median
+    held-out view (labels give the PSNR)."""
+
+    def label(name: str, record: dict) -> str:
+        psnr = f"PSNR {_fmt(float(record['psnr_db']), 2)} dB"
+        if record["kind"] == "heldout":
+            return f"{name}: view {record['frame_index']}, {psnr}"
+        return f"{name}: frame {record['frame_index']} ({record['kind'].replace('_', '-')}), {psnr}"
+
+    sampled = sorted((r for r in records if r["sampled"]), key=lambda r: float(r["psnr_db"]))
+    chosen: list[tuple[str, dict]] = []
+    for name, position in (("worst", 0), ("median", len(sampled) // 2), ("best", len(sampled) - 1)):
+        if sampled and all(sampled[position] is not r for _, r in chosen):
+            chosen.append((label(name, sampled[position]), sampled[position]))
+    heldout = sorted((r for r in records if r["kind"] == "heldout"), key=lambda r: float(r["psnr_db"]))
+    if heldout:
+        chosen.append((label("held-out", heldout[len(heldout) // 2]), heldout[len(heldout) // 2]))
+    return chosen
+
+
+def _render_chosen(
+    run: RunFiles,
+    sequence: Sequence,
+    trajectory: TrajectoryEvaluation | None,
+    chosen: list[tuple[str, dict]],
+    every: int,
+    backend: str,
+) -> list[tuple[str, RenderedView]]:
+    specs: dict[tuple[str, int], ViewSpec] = {
+        (v.kind, v.frame_index): v for v in select_views(run, sequence.timestamps, every)
+    }
+    heldout = heldout_sequence(sequence)
+    if heldout is not None and trajectory is not None and any(r["kind"] == "heldout" for _, r in chosen):
+        specs.update(
+            {(v.kind, v.frame_index): v for v in heldout_views(heldout, est_from_gt_alignment(trajectory))}
+        )
+    out = []
+    for label, record in chosen:
+        spec = specs.get((record["kind"], record["frame_index"]))
+        if spec is None:
+            continue
+        source = heldout if spec.kind == "heldout" else sequence
+        out.append((label, render_view(run, source.camera, spec, source[spec.frame_index], backend=backend)))
+    return out
+
+
+# ----------------------------------------------------------------------------------------- sections
+def _summary_section(evaluation: dict, metrics: dict) -> str:
+    dataset, run = evaluation["dataset"], evaluation["run"]
+    camera = dataset["camera"]
+    rows = [
+        ["dataset", f"{dataset['name']} ({dataset['format']}) — {dataset['path']}"],
+        ["frames in the dataset", str(dataset["n_frames"])],
+        ["held-out views", str(dataset["n_heldout"])],
+        ["camera", f"{camera['width']}x{camera['height']}, fx {camera['fx']:.1f}, fy {camera['fy']:.1f}"],
+        ["poses in trajectory.txt", str(run["n_poses"])],
+        ["keyframes", str(run["n_keyframes"])],
+        ["Gaussians in map.ply", str(run["n_gaussians"])],
+        ["map.ply size", "no map.ply" if run["map_ply_mb"] is None else f"{run['map_ply_mb']:.2f} MB"],
+        ["evaluation time", f"{evaluation['elapsed_s']:.1f} s"],
+    ]
+    parts = ["<h2>Run summary</h2>", _table(["", "value"], rows)]
+    timings = _timing_rows(metrics)
+    if timings:
+        parts += [
+            "<h3>Timings per stage</h3>",
+            _table(["stage", "count", "mean [ms]", "median [ms]", "p95 [ms]", "total [s]"], timings),
+        ]
+    scalars = _scalar_rows(metrics)
+    if scalars:
+        parts += ["<h3>Other figures from metrics.json</h3>", _table(["key", "value"], scalars)]
+    return "\n".join(parts)
+
+
+def _is_timing(value) -> bool:
+    return isinstance(value, dict) and "mean_ms" in value
+
+
+def _is_timing_table(value) -> bool:
+    return isinstance(value, dict) and bool(value) and all(_is_timing(v) for v in value.values())
+
+
+def _timing_rows(metrics: dict, path: tuple[str, ...] = ()) -> list[list[str]]:
+    """Rows of every ``{stage: {count, mean_ms, median_ms, p95_ms, total_ms}}`` table in metrics
+    (:meth:`mgslam.utils.StageTimer.summary`), at any depth; stages are prefixed by the keys that
+    lead to their table (without ``timings``/``timings_ms``)."""
+    rows = []
+    for key, value in metrics.items():
+        if not path and key == "evaluation":
+            continue
+        if _is_timing_table(value):
+            prefix = ".".join(k for k in (*path, key) if k not in ("timings", "timings_ms"))
+            for stage, t in value.items():
+                rows.append(
+                    [
+                        f"{prefix}: {stage}" if prefix else stage,
+                        _fmt(t.get("count")),
+                        _fmt(t.get("mean_ms"), 1),
+                        _fmt(t.get("median_ms"), 1),
+                        _fmt(t.get("p95_ms"), 1),
+                        _fmt(t.get("total_ms", math.nan) / 1e3, 2),
+                    ]
+                )
+        elif isinstance(value, dict):
+            rows += _timing_rows(value, (*path, key))
+    return rows
+
+
+def _scalar_rows(metrics: dict, path: tuple[str, ...] = ()) -> list[list[str]]:
+    """Numbers, strings and booleans of metrics down to three levels (dotted keys); timing
+    tables and the evaluation are left out."""
+    rows = []
+    for key, value in metrics.items():
+        if not path and key == "evaluation":
+            continue
+        if isinstance(value, dict):
+            if len(path) < 2 and not _is_timing_table(value):
+                rows += _scalar_rows(value, (*path, key))
+        elif isinstance(value, bool | int | float | str):
+            rows.append([".".join((*path, key)), _fmt(value, 4)])
+    return rows
+
+
+def _stats_row(label: str, stats: ErrorStats, factor: float) -> list[str]:
+    values = (stats.rmse, stats.mean, stats.median, stats.std, stats.max)
+    return [label, *(_fmt(v * factor, 3) for v in values), str(stats.count)]
+
+
+def _trajectory_section(evaluation: dict, trajectory: TrajectoryEvaluation | None) -> str:
+    parts = ["<h2>Trajectory against ground truth</h2>"]
+    if trajectory is None:
+        parts.append(f'<p class="note">{html.escape(evaluation["trajectory_note"])}</p>')
+        return "\n".join(parts)
+    assoc = trajectory.associated
+    rows = [_stats_row("ATE, all frames [cm]", trajectory.ate.stats, 100.0)]
+    if trajectory.keyframe_ate is not None:
+        rows.append(_stats_row("ATE, keyframes [cm]", trajectory.keyframe_ate.stats, 100.0))
+    rows += [
+        _stats_row("RPE translation, 1 frame [cm]", trajectory.rpe.translation, 100.0),
+        _stats_row("RPE rotation, 1 frame [deg]", trajectory.rpe.rotation, 1.0),
+    ]
+    parts += [
+        f"<p>{len(assoc)} of {assoc.n_est} estimated poses associated with {assoc.n_gt} ground-truth poses "
+        f"(within {assoc.max_dt_s:g} s). {html.escape(trajectory.protocol)}</p>",
+        _table(["", "rmse", "mean", "median", "std", "max", "n"], rows),
+    ]
+    if evaluation["trajectory_note"]:
+        parts.append(f'<p class="note">{html.escape(evaluation["trajectory_note"])}</p>')
+    parts.append(_img(trajectory_png(trajectory, f"{evaluation['dataset']['name']}"), "trajectory and ATE"))
+    return "\n".join(parts)
+
+
+def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) -> str:
+    rendering = evaluation["rendering"]
+    if rendering is None:
+        return f'<h2>Rendering</h2>\n<p class="note">{html.escape(evaluation["rendering_note"])}</p>'
+    rows = []
+    for key, label in VIEW_GROUPS.items():
+        group = rendering["groups"][key]
+        if not group["n"]:
+            rows.append([label, "0", "-", "-", "-", "-"])
+            continue
+        lpips = group["lpips"]
+        rows.append(
+            [
+                label,
+                str(group["n"]),
+                _fmt(group["psnr_db"], 2),
+                _fmt(group["ssim"], 4),
+                "n/a" if lpips == LPIPS_NOT_AVAILABLE else _fmt(lpips, 4),
+                _fmt(group["depth_l1_cm"], 3),
+            ]
+        )
+    notes = [
+        f"training views: the sampled frames (every {rendering['every']}th) that are keyframes; "
+        "non-keyframes: the other sampled frames; every keyframe: all keyframes at their final pose; "
+        "held-out views: rendered at the ground-truth pose mapped into the estimate's frame "
+        "by the ATE alignment.",
+        f"Colour metrics on {rendering['colour_pixels']}; depth: {rendering['depth']}.",
+        f"LPIPS: {rendering['lpips']}. Render backend: {rendering['backend']}.",
+    ]
+    if rendering["heldout_note"]:
+        notes.append(rendering["heldout_note"] + ".")
+    parts = [
+        "<h2>Rendering</h2>",
+        f"<p>{html.escape(rendering['protocol'])}</p>",
+        _table(["views", "n", "PSNR [dB]", "SSIM", "LPIPS", "depth L1 [cm]"], rows),
+        *(f"<p>{html.escape(n)}</p>" for n in notes),
+        "<h3>PSNR per keyframe</h3>",
+        _img(psnr_png(evaluation), "PSNR per keyframe"),
+    ]
+    if views:
+        rows = "; ".join(label for label, _ in views)
+        parts += [
+            "<h3>Rendered next to captured</h3>",
+            f"<p>Rows: {html.escape(rows)}.</p>",
+            _img(view_grid_png(views), "captured, rendered, depth and error"),
+        ]
+    return "\n".join(parts)
+
+
+def write_report(
+    run_dir: str | Path,
+    evaluation: dict | None,
+    sequence: Sequence,
+    *,
+    backend: str = "auto",
+) -> Path:
+    """Writes ``report.html`` into the run folder (atomically) and returns its path.
+
+    Args:
+        run_dir: the run folder.
+        evaluation: the result of :func:`mgslam.eval.run_evaluation.evaluate_run`; ``None`` reads
+            it from the run's ``metrics.json``.
+        sequence: the dataset the run was evaluated on (ground truth and captured frames).
+        backend: render backend for the few views of the grid.
+
+    Raises:
+        EvaluationError: ``evaluation`` is None and metrics.json holds no evaluation.
+        DatasetError: a run file is missing or malformed.
+    """
+    files = RunDirectory(run_dir)
+    metrics = files.read_metrics()
+    if evaluation is None:
+        evaluation = metrics.get("evaluation")
+        if evaluation is None:
+            raise EvaluationError(f"{files.metrics}: no evaluation; run `mgslam eval run` first")
+    run = read_run(run_dir)
+    trajectory, _ = evaluate_run_trajectory(run, sequence)
+    rendering = evaluation["rendering"]
+    views = []
+    if rendering is not None:
+        chosen = choose_views(rendering["views"])
+        views = _render_chosen(run, sequence, trajectory, chosen, rendering["every"], backend)
+    generated = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    title = f"mgslam run report — {run.root.name}"
+    page = "\n".join(
+        [
+            "<!DOCTYPE html>",
+            '<html lang="en">',
+            "<head>",
+            '<meta charset="utf-8">',
+            f"<title>{html.escape(title)}</title>",
+            f"<style>{_CSS}</style>",
+            "</head>",
+            "<body>",
+            f"<h1>{html.escape(title)}</h1>",
+            f'<p class="meta">{html.escape(str(run.root))} · generated {generated}</p>',
+            _summary_section(evaluation, metrics),
+            "<h2>Evaluation protocol</h2>",
+            f"<pre>{html.escape(evaluation['protocol'])}</pre>",
+            _trajectory_section(evaluation, trajectory),
+            _rendering_section(evaluation, views),
+            "</body>",
+            "</html>",
+        ]
+    )
+    atomic_write_text(files.report, page + "\n")
+    return files.report

@@ -1,0 +1,29 @@
+import json
+
+from tests.unit.eval.tiny_run import write_dataset, write_run
+
+from mgslam.cli import main
+
+
+def test_eval_run_prints_tables_writes_metrics_and_report(tmp_path, capsys):
+    data, run = write_dataset(tmp_path / "data"), write_run(tmp_path / "run")
+    assert main(["eval", "run", str(run), str(data), "--every", "5"]) == 0
+    out = capsys.readouterr().out
+    assert "ATE [cm]" in out and "ATE keyframes [cm]" in out and "protocol: ATE" in out
+    training = next(line.split() for line in out.splitlines() if line.startswith("training views"))
+    non_keyframes = next(line.split() for line in out.splitlines() if line.startswith("non-keyframes"))
+    assert training[2] == "2" and float(training[3]) > 55 and non_keyframes[1] == "1"
+    assert "475 Gaussians" in out and str(run / "report.html") in out
+    assert "evaluation" in json.loads((run / "metrics.json").read_text())
+    assert (run / "report.html").stat().st_size > 50_000
+
+
+def test_eval_run_bad_input_is_one_line_and_exit_code_2(tmp_path, capsys):
+    data = write_dataset(tmp_path / "data", heldout=False)
+    assert main(["eval", "run", str(tmp_path / "nope"), str(data)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "run folder not found" in err
+    run = write_run(tmp_path / "run")
+    assert main(["eval", "run", str(run), str(data), "--backend", "metal", "--no-report"]) == 2
+    assert "--backend must be one of" in capsys.readouterr().err
+    assert not (run / "report.html").exists()
