@@ -43,8 +43,7 @@ def register(targets: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from mgslam.datasets import open_sequence
     from mgslam.eval.report import write_report
-    from mgslam.eval.run_evaluation import evaluate_run, evaluate_run_trajectory, read_run, rendering_table
-    from mgslam.eval.trajectory import format_trajectory_table
+    from mgslam.eval.run_evaluation import evaluate_run, format_run_evaluation
     from mgslam.render import BACKENDS
 
     if args.backend not in BACKENDS:
@@ -61,12 +60,7 @@ def run(args: argparse.Namespace) -> int:
         f"map               {run_info['n_gaussians']} Gaussians, {size}; "
         f"{run_info['n_keyframes']} keyframes, {run_info['n_poses']} poses"
     )
-    trajectory, note = evaluate_run_trajectory(read_run(args.run_dir), sequence)
-    if trajectory is not None:
-        print(format_trajectory_table(trajectory))
-    if note:
-        print(f"note              {note}")
-    print(rendering_table(evaluation))
+    print(format_run_evaluation(evaluation, args.run_dir, sequence))
     print(f"metrics           {args.run_dir / 'metrics.json'} (key 'evaluation')")
     if not args.no_report:
         print(f"report            {write_report(args.run_dir, evaluation, sequence, backend=args.backend)}")

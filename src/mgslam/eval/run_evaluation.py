@@ -47,7 +47,12 @@ from mgslam.eval.protocol import (
     RENDER_EVERY_N_FRAMES,
     rendering_protocol_line,
 )
-from mgslam.eval.trajectory import TrajectoryEvaluation, evaluate_trajectory, keyframe_ate
+from mgslam.eval.trajectory import (
+    TrajectoryEvaluation,
+    evaluate_trajectory,
+    format_trajectory_table,
+    keyframe_ate,
+)
 from mgslam.geometry import invert
 from mgslam.io.association import associate_timestamps
 from mgslam.io.ply_gaussians import read_gaussian_ply, sh_dc_to_rgb
@@ -395,6 +400,18 @@ def rendering_table(evaluation: dict) -> str:
     if rendering["every"] != RENDER_EVERY_N_FRAMES:
         table += f"\n{rendering['protocol']}"
     return table
+
+
+def format_run_evaluation(evaluation: dict, run_dir: str | Path, sequence: Sequence) -> str:
+    """Text of an :func:`evaluate_run` result: the trajectory table
+    (:func:`mgslam.eval.trajectory.format_trajectory_table`, recomputed from the run's files) or why
+    there is none, then :func:`rendering_table`."""
+    trajectory, note = evaluate_run_trajectory(read_run(run_dir), sequence)
+    lines = [] if trajectory is None else [format_trajectory_table(trajectory)]
+    if note:
+        lines.append(f"note: {note}")
+    lines.append(rendering_table(evaluation))
+    return "\n".join(lines)
 
 
 def _rendering_protocol(every: int) -> str:
