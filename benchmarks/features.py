@@ -5,8 +5,11 @@ present). For N_p = 1000 / 2000 / 4000 keypoints, points only and points + N_l =
 frame is extracted sequentially (baseline) and with the points/lines threads (the Extractor's
 default), in the same process; the ratio is sequential / threaded wall time. Per stage the
 median wall time is reported (stages run concurrently in threaded mode, so they do not add up),
-plus the total wall and CPU time per frame. Matching is timed between consecutive benchmark
-frames: descriptor matching, and projection search with the ground-truth pose.
+plus the total wall and CPU time per frame and ``cpu_path``: the CPU time of the longer of the two
+threads (sequential: of both), i.e. the wall time two otherwise idle cores would give without GIL
+waits — the figure that stays meaningful when other jobs share the machine. Matching is timed
+between consecutive benchmark frames: descriptor matching, and projection search with the
+ground-truth pose.
 
 The machine may be shared: the load average before and after is recorded, and medians over all
 frames and repeats are reported. Prints a table and writes benchmarks/results/features.json.
@@ -134,6 +137,10 @@ def _run(config: FeatureConfig, frames, repeats: int) -> dict:
                     "point_extract": tm["points"],
                     "point_depth": tm["point_depth"],
                 }
+                # CPU of the longest thread: the wall time two idle cores would give (no GIL waits).
+                main_cpu = tm["points_cpu"] + tm.get("line_depth_cpu", 0.0)
+                line_cpu = tm.get("lines_2d_cpu", 0.0)
+                stage["cpu_path"] = max(main_cpu, line_cpu) if config.threaded else main_cpu + line_cpu
                 if config.use_lines:
                     stage.update(
                         line_extract=tm["line_detect"] + tm["line_describe"],
@@ -184,8 +191,9 @@ def main() -> None:
     load_after = os.getloadavg()
 
     header = (
-        f"{'N_p':>5} {'lines':>5} {'mode':>10} {'wall':>7} {'cpu':>7} {'pt ext':>7} {'pt dep':>7} "
-        f"{'ln ext':>7} {'fusion':>7} {'ln dep':>7} {'m pts':>7} {'s pts':>7} {'m lns':>7} {'s lns':>7} "
+        f"{'N_p':>5} {'lines':>5} {'mode':>10} {'wall':>7} {'cpu':>7} {'cpupath':>7} {'pt ext':>7} "
+        f"{'pt dep':>7} {'ln ext':>7} {'fusion':>7} {'ln dep':>7} {'m pts':>7} {'s pts':>7} "
+        f"{'m lns':>7} {'s lns':>7} "
         f"{'#pts':>6} {'#lns':>5}"
     )
     print(f"features benchmark: {len(frames)} frames x {args.repeats} repeats, medians in ms per frame")
@@ -200,7 +208,15 @@ def main() -> None:
             r = row.get(mode)
             if r is None:
                 continue
-            keys = ("wall_total", "cpu_total", "point_extract", "point_depth", "line_extract", "line_fusion")
+            keys = (
+                "wall_total",
+                "cpu_total",
+                "cpu_path",
+                "point_extract",
+                "point_depth",
+                "line_extract",
+                "line_fusion",
+            )
             keys += ("line_depth", "match_points", "search_points", "match_lines", "search_lines")
             cells = " ".join(fmt(r.get(k)) for k in keys)
             print(
@@ -215,9 +231,10 @@ def main() -> None:
             f"wall {r['wall_total']:.2f} ms, cpu {r['cpu_total']:.2f} ms"
         )
     target_ms = rows[3]["threaded"]["wall_total"]
+    target_cpu_path = rows[3]["threaded"]["cpu_path"]
     print(
         f"target: 2000 points + 200 lines extracted, fused and lifted in <= {TARGET_MS} ms: "
-        f"{target_ms:.2f} ms"
+        f"{target_ms:.2f} ms wall; {target_cpu_path:.2f} ms CPU on the longer thread"
     )
 
     RESULTS.parent.mkdir(parents=True, exist_ok=True)

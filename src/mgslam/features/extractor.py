@@ -3,15 +3,16 @@
 The point job (ORB pyramid → keypoints → depth, in the caller's thread) and the line job
 (octave pyramid → EDLines → fusion → selection → LBD, on a one-worker ThreadPoolExecutor owned by
 the :class:`Extractor`) run concurrently; OpenCV releases the GIL inside its kernels, so on two
-cores they overlap. The 3D line fit runs after both, in the caller's thread (the line job is the
-longer one).
+cores they overlap. The line job (the longer one) publishes its selected segments through a
+Future before computing their LBD descriptors, so that the caller's thread fits their 3D lines
+meanwhile.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import cv2
 import numpy as np
@@ -96,6 +97,7 @@ class Extractor:
     def _points(
         self, gray: np.ndarray, depth: np.ndarray | None, camera: Camera, timings: dict
     ) -> PointFeatures:
+        cpu0 = time.thread_time()
         t0 = time.perf_counter()
         points = self._orb.extract(gray)
         t1 = time.perf_counter()
@@ -104,27 +106,38 @@ class Extractor:
         t2 = time.perf_counter()
         timings["points"] = (t1 - t0) * 1e3
         timings["point_depth"] = (t2 - t1) * 1e3
+        timings["points_cpu"] = (time.thread_time() - cpu0) * 1e3
         return points
 
-    def _lines_2d(self, gray: np.ndarray, timings: dict) -> LineFeatures:
-        """Detection, fusion, selection and LBD (the part that runs beside the points)."""
+    def _line_job(self, gray: np.ndarray, timings: dict, segments: Future) -> tuple[np.ndarray, np.ndarray]:
+        """Detection and fusion on every octave, selection, LBD.
+
+        Publishes the selected (segments K×4 level-0 px, octave K) on ``segments`` before the
+        descriptors, and returns (descriptors K'×32 uint8, indices of the K' segments LBD kept).
+        """
         c = self.config.lines
-        t0 = time.perf_counter()
-        pyramid = octave_pyramid(gray, c.n_levels, c.scale_factor)
-        raw = self._line_detector.detect(pyramid)
-        t1 = time.perf_counter()
-        fused = [fuse_segments(s, self.config.fusion) for s in raw]
-        segs, octave = select_lines(fused, c, gray.shape[1], gray.shape[0])
-        t2 = time.perf_counter()
+        cpu0 = time.thread_time()
+        try:
+            t0 = time.perf_counter()
+            raw = self._line_detector.detect(octave_pyramid(gray, c.n_levels, c.scale_factor))
+            t1 = time.perf_counter()
+            fused = [fuse_segments(s, self.config.fusion) for s in raw]
+            segs, octave = select_lines(fused, c, gray.shape[1], gray.shape[0])
+            t2 = time.perf_counter()
+        except BaseException as exc:
+            segments.set_exception(exc)
+            raise
+        segments.set_result((segs, octave))
         desc, kept = self._lbd.describe(gray, segs, octave)
         t3 = time.perf_counter()
         timings.update(
             line_detect=(t1 - t0) * 1e3,
             line_fusion=(t2 - t1) * 1e3,
             line_describe=(t3 - t2) * 1e3,
+            lines_2d_cpu=(time.thread_time() - cpu0) * 1e3,
             n_raw_lines=float(sum(len(s) for s in raw)),
         )
-        return LineFeatures.from_segments(segs[kept], octave[kept], desc)
+        return desc, kept
 
     def extract(self, rgb: np.ndarray, depth_m: np.ndarray | None, camera: Camera) -> FrameFeatures:
         """Points (and lines) of one frame, with 3D from ``depth_m`` when given.
@@ -149,22 +162,33 @@ class Extractor:
         line_timings: dict = {}
         with self._lock:
             t0 = time.perf_counter()
-            future = None
-            if c.use_lines and self._pool is not None:
-                future = self._pool.submit(self._lines_2d, gray, line_timings)
+            segments: Future = Future()  # (segments K×4, octave K) selected by the line job
+            threaded = c.use_lines and self._pool is not None
+            job = self._pool.submit(self._line_job, gray, line_timings, segments) if threaded else Future()
             try:
                 depth = check_depth(depth_m, (h, w))
                 points = self._points(gray, depth, camera, point_timings)
-            finally:
-                lines_2d = future.result() if future is not None else None
-            if lines_2d is None:
-                lines_2d = self._lines_2d(gray, line_timings) if c.use_lines else LineFeatures.empty()
-            # The points thread is done by now and lifts the lines (balances the two threads).
+            except BaseException:
+                if threaded:
+                    job.exception()  # let the line job finish before the error propagates
+                raise
+            if not c.use_lines:
+                segments.set_result((np.zeros((0, 4), np.float32), np.zeros(0, np.int32)))
+                job.set_result((np.zeros((0, 32), np.uint8), np.zeros(0, np.int64)))
+            elif not threaded:
+                job.set_result(self._line_job(gray, line_timings, segments))
+            segs, octave = segments.result()
+            # Lift the segments here while the line thread computes their LBD descriptors.
+            lines = LineFeatures.from_segments(segs, octave, np.zeros((len(segs), 32), np.uint8))
+            cpu1 = time.thread_time()
             t1 = time.perf_counter()
             if depth is not None:
-                lift_lines(lines_2d, depth, camera, c.depth)
+                lift_lines(lines, depth, camera, c.depth)
             line_timings["line_depth"] = (time.perf_counter() - t1) * 1e3
-            lines = lines_2d
+            line_timings["line_depth_cpu"] = (time.thread_time() - cpu1) * 1e3
+            desc, kept = job.result()
+            lines = lines.subset(kept)
+            lines.descriptors = desc
             total_ms = (time.perf_counter() - t0) * 1e3
         timings = {**point_timings, **line_timings, "total": total_ms}
         return FrameFeatures(

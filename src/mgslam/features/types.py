@@ -136,7 +136,10 @@ class FrameFeatures:
         point_scale_factors: per ORB level, the level-0 / level pixel ratio (``scale_factor**level``);
             the detection noise of a level-``o`` keypoint is ``point_scale_factors[o]`` pixels (1 σ).
         line_scale_factors: the same for line octaves.
-        timings_ms: wall-clock per stage of the extraction (``points``, ``lines``, ``fusion``, ...).
+        timings_ms: wall-clock ms per stage (``points``, ``point_depth``, ``line_detect``,
+            ``line_fusion`` (with selection), ``line_describe``, ``line_depth``, ``total``), CPU ms
+            per thread share (``points_cpu``: ORB + point depth; ``lines_2d_cpu``: detection to LBD;
+            ``line_depth_cpu``) and ``n_raw_lines`` (segments before fusion).
     """
 
     points: PointFeatures
