@@ -17,25 +17,72 @@
 
 #define MGSLAM_INLINE inline __attribute__((always_inline))
 
+// The vector helpers are always inlined, so the ABI of passing wide vectors never applies.
+#pragma GCC diagnostic ignored "-Wpsabi"
+
 namespace mgslam::raster {
 namespace {
 
-// exp(x) for x <= 0 (Cephes expf: range reduction by ln 2, degree-5 polynomial, ~1 ulp); plain
-// arithmetic so the lane loops vectorise. Inputs below -87 return ~1e-38 (alpha is skipped anyway).
-MGSLAM_INLINE float exp_neg(float x) {
-  x = x > -87.0f ? x : -87.0f;
-  const float fn = std::floor(x * 1.44269504088896341f + 0.5f);
-  float r = x - fn * 0.693359375f;
+// Lane vectors of W floats (GCC vector extensions): W = 16 is one AVX-512 register, W = 8 one AVX2
+// register; a 16-pixel tile row is 16 / W vectors. Masks are 0/1 floats made by `cond ? one : zero`
+// right at the comparison and combined by exact arithmetic (m x + (1 - m) y forms that round
+// like the select); GCC lowers other vector selects and integer-valued compares to scalar code.
+template <int W>
+struct Lanes {
+  typedef float F __attribute__((vector_size(W * sizeof(float))));
+  typedef int32_t I __attribute__((vector_size(W * sizeof(int32_t))));
+};
+
+template <typename F>
+MGSLAM_INLINE F vload(const float* p) {
+  F v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+template <typename F>
+MGSLAM_INLINE void vstore(float* p, const F& v) {
+  std::memcpy(p, &v, sizeof v);
+}
+template <typename F>
+MGSLAM_INLINE F splat(float x) {
+  return F{} + x;
+}
+// Sum of the lanes by halving (a fixed tree: the same order on every call).
+template <int W>
+MGSLAM_INLINE float hsum(typename Lanes<W>::F v) {
+  if constexpr (W == 4) {
+    return (v[0] + v[2]) + (v[1] + v[3]);
+  } else {
+    using H = typename Lanes<W / 2>::F;
+    H lo, hi;
+    std::memcpy(&lo, &v, sizeof lo);
+    std::memcpy(&hi, reinterpret_cast<const char*>(&v) + sizeof lo, sizeof hi);
+    return hsum<W / 2>(lo + hi);
+  }
+}
+
+alignas(64) constexpr float kLaneIndex[kTile] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15};
+
+// exp(x) for x <= 0 (Cephes expf: range reduction by ln 2, degree-5 polynomial, ~1 ulp). n = round(x
+// / ln 2) uses the 1.5 * 2^23 rounding trick. Inputs below -87 return ~1e-38 (alpha is skipped).
+template <int W>
+MGSLAM_INLINE typename Lanes<W>::F exp_neg(typename Lanes<W>::F x) {
+  using F = typename Lanes<W>::F;
+  using I = typename Lanes<W>::I;
+  const F round = splat<F>(12582912.0f);
+  x = x > -87.0f ? x : splat<F>(-87.0f);
+  const F fn = (x * 1.44269504088896341f + round) - round;
+  F r = x - fn * 0.693359375f;
   r = r - fn * -2.12194440e-4f;
-  float p = 1.9875691500e-4f;
+  F p = splat<F>(1.9875691500e-4f);
   p = p * r + 1.3981999507e-3f;
   p = p * r + 8.3334519073e-3f;
   p = p * r + 4.1665795894e-2f;
   p = p * r + 1.6666665459e-1f;
   p = p * r + 5.0000001201e-1f;
-  const float y = p * r * r + r + 1.0f;
-  const int32_t bits = (static_cast<int32_t>(fn) + 127) << 23;
-  return y * __builtin_bit_cast(float, bits);
+  const F y = p * r * r + r + 1.0f;
+  const I bits = (__builtin_convertvector(fn, I) + 127) << 23;
+  return y * (F)bits;
 }
 
 struct Args {
@@ -61,18 +108,18 @@ struct Args {
   float* frag_grad;  // n_pairs x (6 + nc), Gaussian-major slots
 };
 
-// Per-thread scratch: the tile's Gaussians (SoA) and per-pixel state, allocated once per call.
+// Per-thread scratch: the tile's Gaussians (SoA) and per-pixel state planes, allocated once per call.
 struct Scratch {
   std::vector<float> mx, my, A, B, C, op, col;
   std::vector<int32_t> rlo, rhi;
-  std::vector<float> pix;  // per-pixel channel planes: nc x 256
+  std::vector<float> pix;  // per-pixel channel planes: nc x 256 (forward sums, backward dL/dpixel)
   std::vector<float> acc;  // backward per-Gaussian channel accumulators: nc x 16
   alignas(64) float T[kTilePixels];
   alignas(64) float Q[kTilePixels];
   alignas(64) float Bk[kTilePixels];
-  alignas(64) int32_t done[kTilePixels];
-  alignas(64) int32_t last[kTilePixels];
-  alignas(64) int32_t cnt[kTilePixels];
+  alignas(64) float done[kTilePixels];  // 0/1
+  alignas(64) float last[kTilePixels];  // list position (exact in float below 2^24), -1 = none
+  alignas(64) float cnt[kTilePixels];
   Scratch(int64_t max_list, int nc)
       : mx(max_list), my(max_list), A(max_list), B(max_list), C(max_list), op(max_list),
         col(max_list * nc), rlo(max_list), rhi(max_list), pix(static_cast<size_t>(nc) * kTilePixels),
@@ -113,8 +160,11 @@ MGSLAM_INLINE void gather(const TileGeom& t, const Args& a, Scratch& s) {
   }
 }
 
-template <int NC>
+constexpr int kLivenessEvery = 16;  // Gaussians between checks for rows whose pixels all stopped
+
+template <int NC, int W>
 MGSLAM_INLINE int64_t forward_tile(int tile, const Args& a, Scratch& s) {
+  using F = typename Lanes<W>::F;
   const int nc = NC > 0 ? NC : a.nc;
   const TileGeom t = tile_geom(tile, a);
   gather<NC>(t, a, s);
@@ -126,87 +176,90 @@ MGSLAM_INLINE int64_t forward_tile(int tile, const Args& a, Scratch& s) {
     for (int x = 0; x < kTile; ++x) {
       const int p = r * kTile + x;
       s.T[p] = 1.0f;
-      s.done[p] = !(r < t.rows && x < t.cols);
-      s.last[p] = -1;
-      s.cnt[p] = 0;
+      s.done[p] = (r < t.rows && x < t.cols) ? 0.0f : 1.0f;
+      s.last[p] = -1.0f;
+      s.cnt[p] = 0.0f;
     }
   }
   std::fill(s.pix.begin(), s.pix.begin() + static_cast<size_t>(nc) * kTilePixels, 0.0f);
   int64_t frags = 0;
-  const float fx0 = static_cast<float>(t.x0);
+  const F zero = F{}, one = splat<F>(1.0f);
   for (int64_t j = 0; j < t.count && live_rows > 0; ++j) {
     const float mx = s.mx[j], my = s.my[j], A = s.A[j], B = s.B[j], C = s.C[j], op = s.op[j];
     const float* col = s.col.data() + j * nc;
-    const int32_t jj = static_cast<int32_t>(j);
+    const F jf = splat<F>(static_cast<float>(j));
     for (int r = s.rlo[j]; r <= s.rhi[j]; ++r) {
       if (!row_live[r]) continue;
-      float* T = s.T + r * kTile;
-      int32_t* done = s.done + r * kTile;
-      int32_t* last = s.last + r * kTile;
-      int32_t* cnt = s.cnt + r * kTile;
       const float dy = my - static_cast<float>(t.y0 + r);
       const float cdy = 0.5f * C * dy * dy, bdy = B * dy;
-      alignas(64) float w[kTile];
-      int32_t live = 0;
-#pragma omp simd reduction(| : live)
-      for (int x = 0; x < kTile; ++x) {
-        const float dx = mx - (fx0 + static_cast<float>(x));
-        const float power = -0.5f * A * dx * dx - cdy - bdy * dx;
-        const float og = op * exp_neg(power);
-        const float alpha = og < kAlphaMax ? og : kAlphaMax;
-        const bool ok = (alpha >= kAlphaMin) & (power <= 0.0f) & (done[x] == 0);
-        const float t_next = T[x] * (1.0f - alpha);
-        const bool stop = ok & (t_next < kTransmittanceMin);
-        const bool use = ok & !stop;
-        w[x] = use ? alpha * T[x] : 0.0f;
-        T[x] = use ? t_next : T[x];
-        done[x] = done[x] | static_cast<int32_t>(stop);
-        last[x] = use ? jj : last[x];
-        cnt[x] += static_cast<int32_t>(use);
-        live |= static_cast<int32_t>(done[x] == 0);
-      }
-      for (int c = 0; c < nc; ++c) {
-        float* plane = s.pix.data() + c * kTilePixels + r * kTile;
-        const float v = col[c];
-#pragma omp simd
-        for (int x = 0; x < kTile; ++x) plane[x] += w[x] * v;
+      for (int h = 0; h < kTile; h += W) {
+        const int p = r * kTile + h;
+        const F dx = splat<F>(mx - static_cast<float>(t.x0 + h)) - vload<F>(kLaneIndex);
+        const F power = (-0.5f * A) * dx * dx - cdy - bdy * dx;
+        const F og = op * exp_neg<W>(power);
+        const F alpha = og < kAlphaMax ? og : splat<F>(kAlphaMax);
+        const F T = vload<F>(s.T + p), done = vload<F>(s.done + p);
+        const F ok = alpha < kAlphaMin ? zero : one - done;
+        const F t_next = T * (1.0f - alpha);
+        const F stop = t_next < kTransmittanceMin ? ok : zero;
+        const F use = ok - stop;
+        const F w = use * (alpha * T);
+        // Blends are exact arithmetic on the 0/1 masks: T (1 - use alpha) is t_next when used.
+        vstore(s.T + p, T * (one - use * alpha));
+        vstore(s.done + p, done + stop);
+        const F last = vload<F>(s.last + p);
+        vstore(s.last + p, last + use * (jf - last));
+        vstore(s.cnt + p, vload<F>(s.cnt + p) + use);
+        for (int c = 0; c < nc; ++c) {
+          float* plane = s.pix.data() + c * kTilePixels + p;
+          vstore(plane, vload<F>(plane) + w * col[c]);
+        }
       }
       frags += kTile;
-      if (!live) {
-        row_live[r] = false;
-        --live_rows;
+    }
+    if (j % kLivenessEvery == kLivenessEvery - 1) {
+      for (int r = 0; r < t.rows; ++r) {
+        if (!row_live[r]) continue;
+        float all_done = 1.0f;
+        for (int x = 0; x < kTile; ++x) all_done = std::min(all_done, s.done[r * kTile + x]);
+        if (all_done > 0.5f) {
+          row_live[r] = false;
+          --live_rows;
+        }
       }
     }
   }
-  const int W = a.k.width;
+  const int width = a.k.width;
   for (int r = 0; r < t.rows; ++r)
     for (int x = 0; x < t.cols; ++x) {
       const int p = r * kTile + x;
-      const int64_t pix = static_cast<int64_t>(t.y0 + r) * W + (t.x0 + x);
+      const int64_t pix = static_cast<int64_t>(t.y0 + r) * width + (t.x0 + x);
       float* out = a.image + pix * nc;
       for (int c = 0; c < nc; ++c) out[c] = s.pix[c * kTilePixels + p] + s.T[p] * a.background[c];
       a.transmittance[pix] = s.T[p];
-      a.n_contrib[pix] = s.cnt[p];
-      a.last[pix] = s.last[p];
+      a.n_contrib[pix] = static_cast<int32_t>(s.cnt[p]);
+      a.last[pix] = static_cast<int32_t>(s.last[p]);
     }
   return frags;
 }
 
-template <int NC>
+template <int NC, int W>
 MGSLAM_INLINE int64_t backward_tile(int tile, const Args& a, Scratch& s) {
+  using F = typename Lanes<W>::F;
+  using I = typename Lanes<W>::I;
   const int nc = NC > 0 ? NC : a.nc;
   const int stride = 6 + nc;
   const TileGeom t = tile_geom(tile, a);
   gather<NC>(t, a, s);
-  const int W = a.k.width;
-  int32_t row_max_last[kTile];
-  int32_t max_last = -1;
+  const int width = a.k.width;
+  float row_max_last[kTile];
+  float max_last = -1.0f;
   for (int r = 0; r < kTile; ++r) {
-    row_max_last[r] = -1;
+    row_max_last[r] = -1.0f;
     for (int x = 0; x < kTile; ++x) {
       const int p = r * kTile + x;
       const bool inside = r < t.rows && x < t.cols;
-      const int64_t pix = static_cast<int64_t>(t.y0 + r) * W + (t.x0 + x);
+      const int64_t pix = static_cast<int64_t>(t.y0 + r) * width + (t.x0 + x);
       float dot_bg = 0.0f;
       for (int c = 0; c < nc; ++c) {
         const float gch = inside ? a.grad_image[pix * nc + c] : 0.0f;
@@ -214,130 +267,129 @@ MGSLAM_INLINE int64_t backward_tile(int tile, const Args& a, Scratch& s) {
         dot_bg += gch * a.background[c];
       }
       s.T[p] = inside ? a.transmittance[pix] : 1.0f;
-      s.last[p] = inside ? a.last[pix] : -1;
+      s.last[p] = inside ? static_cast<float>(a.last[pix]) : -1.0f;
       s.Q[p] = 0.0f;
       s.Bk[p] = inside ? (dot_bg + a.grad_transmittance[pix]) * s.T[p] : 0.0f;
       row_max_last[r] = std::max(row_max_last[r], s.last[p]);
     }
     max_last = std::max(max_last, row_max_last[r]);
   }
-  for (int64_t j = max_last + 1; j < t.count; ++j) {
+  const int64_t j_last = static_cast<int64_t>(max_last);
+  for (int64_t j = j_last + 1; j < t.count; ++j) {
     float* out = a.frag_grad + static_cast<int64_t>(a.lists.pair_slots[t.start + j]) * stride;
     for (int c = 0; c < stride; ++c) out[c] = 0.0f;
   }
   int64_t frags = 0;
-  const float fx0 = static_cast<float>(t.x0);
-  float* acc = s.acc.data();
-  for (int64_t j = max_last; j >= 0; --j) {
+  const F zero = F{}, one = splat<F>(1.0f);
+  F acc_fixed[NC > 0 ? NC : 1];
+  for (int64_t j = j_last; j >= 0; --j) {
     const float mx = s.mx[j], my = s.my[j], A = s.A[j], B = s.B[j], C = s.C[j], op = s.op[j];
     const float* col = s.col.data() + j * nc;
-    const int32_t jj = static_cast<int32_t>(j);
-    alignas(64) float g_mx[kTile] = {0}, g_my[kTile] = {0}, g_A[kTile] = {0}, g_B[kTile] = {0},
-                      g_C[kTile] = {0}, g_op[kTile] = {0};
-    std::fill(acc, acc + static_cast<size_t>(nc) * kTile, 0.0f);
+    const float jf_s = static_cast<float>(j);
+    const F jf = splat<F>(jf_s);
+    F g_mx = zero, g_my = zero, g_A = zero, g_B = zero, g_C = zero, g_op = zero;
+    if constexpr (NC > 0) {
+      for (int c = 0; c < NC; ++c) acc_fixed[c] = zero;
+    } else {
+      std::fill(s.acc.begin(), s.acc.begin() + static_cast<size_t>(nc) * W, 0.0f);
+    }
     for (int r = s.rlo[j]; r <= s.rhi[j]; ++r) {
-      if (row_max_last[r] < jj) continue;
-      float* T = s.T + r * kTile;
-      float* Q = s.Q + r * kTile;
-      const float* Bk = s.Bk + r * kTile;
-      const int32_t* last = s.last + r * kTile;
+      if (row_max_last[r] < jf_s) continue;
       const float dy = my - static_cast<float>(t.y0 + r);
       const float cdy = 0.5f * C * dy * dy, bdy = B * dy;
-      alignas(64) float gc[kTile] = {0};
-      for (int c = 0; c < nc; ++c) {
-        const float* plane = s.pix.data() + c * kTilePixels + r * kTile;
-        const float v = col[c];
-#pragma omp simd
-        for (int x = 0; x < kTile; ++x) gc[x] += plane[x] * v;
-      }
-      alignas(64) float wv[kTile];
-#pragma omp simd
-      for (int x = 0; x < kTile; ++x) {
-        const float dx = mx - (fx0 + static_cast<float>(x));
-        const float power = -0.5f * A * dx * dx - cdy - bdy * dx;
-        const float G = exp_neg(power);
-        const float og = op * G;
-        const float alpha = og < kAlphaMax ? og : kAlphaMax;
-        const bool valid = (jj <= last[x]) & (alpha >= kAlphaMin) & (power <= 0.0f);
-        const float inv = 1.0f / (1.0f - alpha);
-        const float t_here = T[x] * inv;
-        const float wt = alpha * t_here;
-        const float d_alpha = t_here * gc[x] - (Q[x] + Bk[x]) * inv;
-        Q[x] = valid ? Q[x] + wt * gc[x] : Q[x];
-        T[x] = valid ? t_here : T[x];
-        wv[x] = valid ? wt : 0.0f;
-        const bool live = valid & (og <= kAlphaMax);
-        const float d_power = live ? og * d_alpha : 0.0f;
-        g_op[x] += live ? G * d_alpha : 0.0f;
-        g_mx[x] -= d_power * (A * dx + B * dy);
-        g_my[x] -= d_power * (B * dx + C * dy);
-        g_A[x] -= 0.5f * d_power * dx * dx;
-        g_B[x] -= d_power * dx * dy;
-        g_C[x] -= 0.5f * d_power * dy * dy;
-      }
-      for (int c = 0; c < nc; ++c) {
-        const float* plane = s.pix.data() + c * kTilePixels + r * kTile;
-        float* ac = acc + c * kTile;
-#pragma omp simd
-        for (int x = 0; x < kTile; ++x) ac[x] += wv[x] * plane[x];
+      for (int h = 0; h < kTile; h += W) {
+        const int p = r * kTile + h;
+        F gc = zero;
+        for (int c = 0; c < nc; ++c) gc += vload<F>(s.pix.data() + c * kTilePixels + p) * col[c];
+        const F dx = splat<F>(mx - static_cast<float>(t.x0 + h)) - vload<F>(kLaneIndex);
+        const F power = (-0.5f * A) * dx * dx - cdy - bdy * dx;
+        const F G = exp_neg<W>(power);
+        const F og = op * G;
+        const F alpha = og < kAlphaMax ? og : splat<F>(kAlphaMax);
+        // j <= last as a 0/1 float from the sign bit of last - j + 0.5 (integers in float): a second
+        // compare-made mask would be merged with the alpha one into a scalarised integer mask.
+        const I before_last = (I)(vload<F>(s.last + p) - jf + 0.5f) >> 31;
+        const F valid = alpha < kAlphaMin ? zero : (F)(~before_last & (I)one);
+        const F inv = one / (one - alpha);
+        const F T = vload<F>(s.T + p), Q = vload<F>(s.Q + p);
+        const F t_here = T * inv;
+        const F wt = alpha * t_here;
+        const F d_alpha = t_here * gc - (Q + vload<F>(s.Bk + p)) * inv;
+        const F wv = valid * wt;
+        vstore(s.Q + p, Q + wv * gc);
+        vstore(s.T + p, T * (one + valid * (inv - one)));  // exactly t_here where valid
+        const F live = og > kAlphaMax ? zero : valid;
+        const F d_power = live * og * d_alpha;
+        g_op += live * G * d_alpha;
+        g_mx -= d_power * (A * dx + B * dy);
+        g_my -= d_power * (B * dx + C * dy);
+        g_A -= (0.5f * d_power) * dx * dx;
+        g_B -= d_power * dx * dy;
+        g_C -= (0.5f * d_power) * dy * dy;
+        if constexpr (NC > 0) {
+          for (int c = 0; c < NC; ++c) acc_fixed[c] += wv * vload<F>(s.pix.data() + c * kTilePixels + p);
+        } else {
+          for (int c = 0; c < nc; ++c) {
+            float* ac = s.acc.data() + c * W;
+            vstore(ac, vload<F>(ac) + wv * vload<F>(s.pix.data() + c * kTilePixels + p));
+          }
+        }
       }
       frags += kTile;
     }
     float* out = a.frag_grad + static_cast<int64_t>(a.lists.pair_slots[t.start + j]) * stride;
-    float sums[6] = {0, 0, 0, 0, 0, 0};
-    for (int x = 0; x < kTile; ++x) {
-      sums[0] += g_mx[x];
-      sums[1] += g_my[x];
-      sums[2] += g_A[x];
-      sums[3] += g_B[x];
-      sums[4] += g_C[x];
-      sums[5] += g_op[x];
-    }
-    for (int c = 0; c < 6; ++c) out[c] = sums[c];
+    out[0] = hsum<W>(g_mx);
+    out[1] = hsum<W>(g_my);
+    out[2] = hsum<W>(g_A);
+    out[3] = hsum<W>(g_B);
+    out[4] = hsum<W>(g_C);
+    out[5] = hsum<W>(g_op);
     for (int c = 0; c < nc; ++c) {
-      float sc = 0.0f;
-      for (int x = 0; x < kTile; ++x) sc += acc[c * kTile + x];
-      out[6 + c] = sc;
+      if constexpr (NC > 0) {
+        out[6 + c] = hsum<W>(acc_fixed[c]);
+      } else {
+        out[6 + c] = hsum<W>(vload<F>(s.acc.data() + c * W));
+      }
     }
   }
   return frags;
 }
 
 // Channel counts with a specialised kernel: colour + depth, colour + 3 features + depth.
-template <bool Backward>
+template <bool Backward, int W>
 MGSLAM_INLINE int64_t tile_dispatch(int tile, const Args& a, Scratch& s) {
   if constexpr (Backward) {
     switch (a.nc) {
-      case 4: return backward_tile<4>(tile, a, s);
-      case 7: return backward_tile<7>(tile, a, s);
-      default: return backward_tile<0>(tile, a, s);
+      case 4: return backward_tile<4, W>(tile, a, s);
+      case 7: return backward_tile<7, W>(tile, a, s);
+      default: return backward_tile<0, W>(tile, a, s);
     }
   } else {
     switch (a.nc) {
-      case 4: return forward_tile<4>(tile, a, s);
-      case 7: return forward_tile<7>(tile, a, s);
-      default: return forward_tile<0>(tile, a, s);
+      case 4: return forward_tile<4, W>(tile, a, s);
+      case 7: return forward_tile<7, W>(tile, a, s);
+      default: return forward_tile<0, W>(tile, a, s);
     }
   }
 }
 
 // The parallel tile loop must sit lexically inside each ISA-specific function, so that OpenMP's
 // outlined body inherits its target attribute and the inlined tile kernels are compiled for it.
-#define MGSLAM_DEFINE_TILE_LOOP(NAME, ATTR)                                    \
-  template <bool Backward>                                                     \
-  ATTR int64_t NAME(const Args& a) {                                           \
-    int64_t frags = 0;                                                         \
-    _Pragma("omp parallel reduction(+ : frags)") {                             \
-      Scratch s(a.max_list, a.nc);                                             \
+#define MGSLAM_DEFINE_TILE_LOOP(NAME, W, ATTR)                                      \
+  template <bool Backward>                                                          \
+  ATTR int64_t NAME(const Args& a) {                                                \
+    int64_t frags = 0;                                                              \
+    _Pragma("omp parallel reduction(+ : frags)") {                                  \
+      Scratch s(a.max_list, a.nc);                                                  \
       _Pragma("omp for schedule(dynamic, 1)") for (int t = 0; t < a.n_tiles; ++t) \
-        frags += tile_dispatch<Backward>(t, a, s);                             \
-    }                                                                          \
-    return frags;                                                              \
+        frags += tile_dispatch<Backward, W>(t, a, s);                               \
+    }                                                                               \
+    return frags;                                                                   \
   }
 
-MGSLAM_DEFINE_TILE_LOOP(tile_loop_avx2, )
+MGSLAM_DEFINE_TILE_LOOP(tile_loop_avx2, 8, )
 #if defined(__x86_64__)
-MGSLAM_DEFINE_TILE_LOOP(tile_loop_avx512,
+MGSLAM_DEFINE_TILE_LOOP(tile_loop_avx512, 16,
                         __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq,avx512cd,"
                                               "prefer-vector-width=512"))))
 #endif

@@ -199,7 +199,7 @@ def rasterize_reference(
             A, B, C = conics[ids, 0:1], conics[ids, 1:2], conics[ids, 2:3]
             power = -0.5 * (A * dx * dx + C * dy * dy) - B * dx * dy
             alpha = torch.clamp(opacities[ids, None] * torch.exp(power), max=ALPHA_MAX)
-            valid = (alpha >= ALPHA_MIN) & (power <= 0)
+            valid = alpha >= ALPHA_MIN
             t_run = torch.cumprod(1 - torch.where(valid, alpha, torch.zeros_like(alpha)).detach(), dim=0)
             used = valid & (t_run >= T_MIN)
             a_used = torch.where(used, alpha, torch.zeros_like(alpha))
