@@ -44,29 +44,36 @@ def _candidate_pairs(segs: np.ndarray, radius_px: float) -> tuple[np.ndarray, np
 def merge_mask(
     segs: np.ndarray, ia: np.ndarray, ib: np.ndarray, config: LineFusionConfig
 ) -> tuple[np.ndarray, np.ndarray]:
-    """For candidate pairs (ia, ib), whether they satisfy the fusion criteria, and their gap (px)."""
+    """For candidate pairs (ia, ib), whether they satisfy the fusion criteria, and their gap (px).
+
+    The direction test runs first; the other criteria only on the (few) parallel pairs. Pairs
+    failing the direction test get a gap of +inf.
+    """
     u, length = _geometry(segs)
-    a, b = segs[ia], segs[ib]
-    ua, ub = u[ia], u[ib]
-    cos = np.abs((ua * ub).sum(axis=1))
-    ok = cos >= np.cos(np.radians(config.max_angle_deg))
+    ok = np.abs((u[ia] * u[ib]).sum(axis=1)) >= np.cos(np.radians(config.max_angle_deg))
+    ok &= (length[ia] > 0) & (length[ib] > 0)
+    gap = np.full(ia.shape[0], np.inf)
+    par = np.flatnonzero(ok)
+    a, b = segs[ia[par]], segs[ib[par]]
+    ua, ub = u[ia[par]], u[ib[par]]
     ends_a = a.reshape(-1, 2, 2)
     ends_b = b.reshape(-1, 2, 2)
-    gaps = np.linalg.norm(ends_a[:, :, None, :] - ends_b[:, None, :, :], axis=3).reshape(-1, 4)
-    gap = gaps.min(axis=1)
-    ok &= gap < config.max_gap_px
+    d = ends_a[:, :, None, :] - ends_b[:, None, :, :]
+    gap_par = np.sqrt((d * d).sum(axis=3).reshape(-1, 4).min(axis=1))
+    good = gap_par < config.max_gap_px
     # Overlap along a's direction.
     sa = (ends_a * ua[:, None, :]).sum(axis=2)
     sb = (ends_b * ua[:, None, :]).sum(axis=2)
     overlap = np.minimum(sa.max(1), sb.max(1)) - np.maximum(sa.min(1), sb.min(1))
-    ok &= overlap <= config.max_overlap_px
+    good &= overlap <= config.max_overlap_px
     # Perpendicular distances of each segment's endpoints to the other's line.
     na = np.stack([-ua[:, 1], ua[:, 0]], axis=1)
     nb = np.stack([-ub[:, 1], ub[:, 0]], axis=1)
     perp_b_to_a = np.abs(((ends_b - a[:, None, 0:2]) * na[:, None, :]).sum(axis=2)).max(axis=1)
     perp_a_to_b = np.abs(((ends_a - b[:, None, 0:2]) * nb[:, None, :]).sum(axis=2)).max(axis=1)
-    ok &= (perp_b_to_a < config.max_perp_px) & (perp_a_to_b < config.max_perp_px)
-    ok &= (length[ia] > 0) & (length[ib] > 0)
+    good &= (perp_b_to_a < config.max_perp_px) & (perp_a_to_b < config.max_perp_px)
+    ok[par] = good
+    gap[par] = gap_par
     return ok, gap
 
 
