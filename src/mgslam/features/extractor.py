@@ -65,8 +65,9 @@ def check_depth(depth_m: np.ndarray | None, shape: tuple[int, int]) -> np.ndarra
 class Extractor:
     """Extracts :class:`FrameFeatures` from RGB-D frames; reuse one per camera stream.
 
-    Owns a two-thread pool (when ``config.threaded`` and lines are enabled); call :meth:`close`
-    or use it as a context manager. One frame at a time (``extract`` is serialised by a lock).
+    Owns a one-worker thread pool for the line job (when ``config.threaded`` and lines are
+    enabled; the points run in the caller's thread); call :meth:`close` or use it as a context
+    manager. One frame at a time (``extract`` is serialised by a lock).
     """
 
     def __init__(self, config: FeatureConfig | None = None) -> None:
