@@ -367,6 +367,8 @@ def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) 
     ]
     if rendering["heldout_note"]:
         notes.append(rendering["heldout_note"] + ".")
+    for item in rendering["unreadable_views"]:
+        notes.append(f"left out: {item['kind'].replace('_', '-')} {item['frame_index']}: {item['error']}")
     parts = [
         "<h2>Rendering</h2>",
         f"<p>{html.escape(rendering['protocol'])}</p>",

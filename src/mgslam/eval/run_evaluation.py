@@ -471,9 +471,15 @@ def evaluate_rendering(
         heldout_note = "held-out views need the ATE alignment, which needs ground truth"
     else:
         jobs += [(heldout, v) for v in heldout_views(heldout, est_from_gt_alignment(trajectory))]
-    records = []
+    records, unreadable = [], []
     for source, spec in jobs:
-        view = render_view(run, source.camera, spec, source[spec.frame_index], backend=backend)
+        try:
+            frame = source[spec.frame_index]
+        except DatasetError as exc:  # a corrupt frame is reported and skipped, as the run skipped it
+            logger.warning("view of frame %d left out: %s", spec.frame_index, exc)
+            unreadable.append({"frame_index": spec.frame_index, "kind": spec.kind, "error": str(exc)})
+            continue
+        view = render_view(run, source.camera, spec, frame, backend=backend)
         records.append(_view_record(spec, score_view(view, lpips_weights_dir=lpips_weights_dir)))
     lpips_found = find_lpips_weights(lpips_weights_dir) is not None
     return {
@@ -485,6 +491,7 @@ def evaluate_rendering(
         "lpips": "AlexNet v0.1 (local weights)" if lpips_found else LPIPS_NOT_AVAILABLE,
         "groups": {key: summarise_group(items) for key, items in group_records(records).items()},
         "views": records,
+        "unreadable_views": unreadable,
         "heldout_note": heldout_note,
     }
 
@@ -513,7 +520,8 @@ def evaluate_run(
         size), ``trajectory`` (:meth:`TrajectoryEvaluation.to_dict`, or None) and
         ``trajectory_note``, ``rendering`` (:func:`evaluate_rendering`: ``protocol``, ``every``,
         ``backend``, ``groups`` (:func:`summarise_group` per :data:`VIEW_GROUPS` key), ``views``
-        (one record per rendered view), ``heldout_note``; None for a run without ``map.ply``) and
+        (one record per rendered view), ``unreadable_views`` (frames that could not be read),
+        ``heldout_note``; None for a run without ``map.ply``) and
         ``rendering_note``, ``elapsed_s``.
 
     Raises:

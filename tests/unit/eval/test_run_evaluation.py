@@ -4,6 +4,7 @@ import shutil
 
 import numpy as np
 import pytest
+from tests.unit.datasets.writers import corrupt_png_data
 from tests.unit.eval.tiny_run import (
     EST_FROM_GT,
     KEYFRAMES,
@@ -140,6 +141,17 @@ def test_pose_errors_of_non_keyframes_lower_only_their_psnr(tmp_path, sequence):
     assert evaluation["trajectory"]["ate_m"]["rmse"] > 0.01
     assert evaluation["trajectory"]["keyframe_ate_m"]["rmse"] < 1e-6
     assert not (root / "metrics.json").read_text().count("evaluation")
+
+
+def test_an_unreadable_frame_is_left_out_and_reported(tmp_path, dataset):
+    data = shutil.copytree(dataset, tmp_path / "data")
+    corrupt_png_data(data / "rgb" / "000010.png")
+    evaluation = evaluate_run(write_run(tmp_path / "run"), open_sequence(data), write_metrics=False)
+    rendering = evaluation["rendering"]
+    assert rendering["groups"]["non_keyframes"] == {"n": 0}
+    assert [(v["kind"], v["frame_index"]) for v in rendering["unreadable_views"]] == [("non_keyframe", 10)]
+    assert "000010.png" in rendering["unreadable_views"][0]["error"]
+    assert rendering["groups"]["training_views"]["n"] == 2
 
 
 def test_an_exact_render_has_infinite_psnr_written_as_strict_json(sequence):
