@@ -17,7 +17,14 @@ from mgslam import __version__
 from mgslam.errors import MgslamError
 
 #: Subcommand modules, in the order ``mgslam --help`` lists them.
-COMMAND_MODULES = ("mgslam.cli.run", "mgslam.cli.build_info", "mgslam.cli.eval", "mgslam.cli.info")
+COMMAND_MODULES = (
+    "mgslam.cli.run",
+    "mgslam.cli.build_info",
+    "mgslam.cli.eval",
+    "mgslam.cli.info",
+    "mgslam.cli.synth",
+    "mgslam.cli.demo",
+)
 
 EXIT_OK = 0
 EXIT_FAILURE = 1

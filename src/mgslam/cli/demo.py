@@ -1,0 +1,66 @@
+"""``mgslam demo``: the end-to-end demonstration on the embedded synthetic data set, as steps.
+
+Each step takes the shared :class:`DemoContext` and adds what it produced; later stages of the
+project append their steps (SLAM, evaluation) to :data:`STEPS`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mgslam.cli.synth import add_synthesis_options, config_from_args, synthesize_with_progress
+
+DEMO_PRESET = "room"
+DEMO_SEED = 0
+
+
+@dataclass
+class DemoContext:
+    """What the demo steps share: options, the run folder and the results so far."""
+
+    args: argparse.Namespace
+    out: Path
+    data: Path | None = None
+    results: dict = field(default_factory=dict)
+
+
+def _synthesise(ctx: DemoContext) -> None:
+    ctx.data = ctx.out / "data"
+    summary = synthesize_with_progress(config_from_args(ctx.args, DEMO_PRESET, DEMO_SEED), ctx.data)
+    ctx.results["synthetic"] = summary
+    print(f"data set        {ctx.data}")
+    print("\n".join(summary.lines()))
+
+
+#: (title, step) in the order they run.
+STEPS: tuple[tuple[str, Callable[[DemoContext], None]], ...] = (
+    (f"synthesise the default scene ({DEMO_PRESET}, seed {DEMO_SEED})", _synthesise),
+)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "demo",
+        help="run the demonstration: synthesise the default room (more steps as the pipeline grows)",
+        description="Runs the demo steps in order: " + "; ".join(title for title, _ in STEPS) + ".",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("runs/demo"),
+        metavar="DIR",
+        help="demo folder; the data set goes to DIR/data (default: runs/demo)",
+    )
+    add_synthesis_options(parser)
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    ctx = DemoContext(args=args, out=args.out)
+    for number, (title, step) in enumerate(STEPS, 1):
+        print(f"[{number}/{len(STEPS)}] {title}")
+        step(ctx)
+    return 0

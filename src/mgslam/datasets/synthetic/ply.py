@@ -1,0 +1,113 @@
+"""Binary PLY of a labelled triangle mesh: vertices x y z, faces with a semantic ``label`` and a colour.
+
+Layout (little endian)::
+
+    element vertex V: float x, float y, float z
+    element face T:   list uchar int vertex_indices, uchar label, uchar red, uchar green, uchar blue
+
+Standard readers (open3d, MeshLab) read the geometry and colours; ``label`` is a class id of
+:data:`mgslam.types.SEMANTIC_CLASSES`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mgslam.errors import DatasetError
+from mgslam.types import SEMANTIC_CLASSES
+from mgslam.utils.atomic import atomic_write_bytes
+
+_VERTEX = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4")])
+_FACE = np.dtype(
+    [("n", "u1"), ("v", "<i4", (3,)), ("label", "u1"), ("red", "u1"), ("green", "u1"), ("blue", "u1")]
+)
+_FACE_PROPERTIES = [
+    "property list uchar int vertex_indices",
+    "property uchar label",
+    "property uchar red",
+    "property uchar green",
+    "property uchar blue",
+]
+
+
+def write_labelled_mesh_ply(
+    path: str | Path,
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    labels: np.ndarray,
+    colours: np.ndarray,
+    comment: str = "",
+) -> None:
+    """Writes V×3 vertices, T×3 triangles, T uint8 labels and T×3 uint8 face colours atomically."""
+    vertex = np.empty(len(vertices), _VERTEX)
+    vertex["x"], vertex["y"], vertex["z"] = np.asarray(vertices, np.float32).T
+    face = np.empty(len(triangles), _FACE)
+    face["n"] = 3
+    face["v"] = triangles
+    face["label"] = labels
+    face["red"], face["green"], face["blue"] = np.asarray(colours, np.uint8).T
+    names = " ".join(f"{k}={v}" for k, v in SEMANTIC_CLASSES.items())
+    header = [
+        "ply",
+        "format binary_little_endian 1.0",
+        *(f"comment {line}" for line in comment.splitlines()),
+        f"comment face label: {names}",
+        f"element vertex {len(vertex)}",
+        "property float x",
+        "property float y",
+        "property float z",
+        f"element face {len(face)}",
+        *_FACE_PROPERTIES,
+        "end_header",
+    ]
+    atomic_write_bytes(path, ("\n".join(header) + "\n").encode("ascii") + vertex.tobytes() + face.tobytes())
+
+
+def read_labelled_mesh_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Reads a file written by :func:`write_labelled_mesh_ply`.
+
+    Returns:
+        ``(vertices V×3 float32, triangles T×3 int32, labels T uint8, colours T×3 uint8)``.
+
+    Raises:
+        DatasetError: naming the file when it is missing, truncated or has another layout.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"{path}: mesh file not found")
+    data = path.read_bytes()
+    end = data.find(b"end_header\n")
+    if not data.startswith(b"ply\n") or end < 0:
+        raise DatasetError(f"{path}: not a PLY file (no 'ply' magic or 'end_header')")
+    lines = [
+        line for line in data[:end].decode("ascii", "replace").splitlines() if not line.startswith("comment")
+    ]
+    counts = {}
+    for line in lines:
+        parts = line.split()
+        if parts[:1] == ["element"] and len(parts) == 3:
+            counts[parts[1]] = int(parts[2])
+    face_props = [line for line in lines if line.startswith("property")][3:]
+    if (
+        "format binary_little_endian 1.0" not in lines
+        or face_props != _FACE_PROPERTIES
+        or set(counts) != {"vertex", "face"}
+    ):
+        raise DatasetError(
+            f"{path}: not a labelled mesh PLY (binary little endian, face label + colour) as mgslam writes"
+        )
+    body = data[end + len(b"end_header\n") :]
+    n_v, n_f = counts["vertex"], counts["face"]
+    if len(body) != n_v * _VERTEX.itemsize + n_f * _FACE.itemsize:
+        raise DatasetError(
+            f"{path}: truncated or padded ({len(body)} bytes of data for {n_v} vertices, {n_f} faces)"
+        )
+    vertex = np.frombuffer(body, _VERTEX, n_v)
+    face = np.frombuffer(body, _FACE, n_f, offset=n_v * _VERTEX.itemsize)
+    if np.any(face["n"] != 3) or (n_f and (face["v"].min() < 0 or face["v"].max() >= n_v)):
+        raise DatasetError(f"{path}: faces must be triangles indexing existing vertices")
+    vertices = np.stack([vertex["x"], vertex["y"], vertex["z"]], axis=1)
+    colours = np.stack([face["red"], face["green"], face["blue"]], axis=1)
+    return vertices, face["v"].astype(np.int32), face["label"].copy(), colours

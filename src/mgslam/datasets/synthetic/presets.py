@@ -1,0 +1,305 @@
+"""The scene presets: room (default), textureless, partial, loop, multiroom.
+
+Each preset is a function of a random generator and the texture size that returns a
+:class:`~mgslam.datasets.synthetic.scene.Scene`. The seed varies sizes, materials, colours,
+furniture, decor and the Manhattan rotation; the preset fixes the kind of scene.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from mgslam.datasets.synthetic import textures as tex
+from mgslam.datasets.synthetic.decor import hang_posters, lay_rug
+from mgslam.datasets.synthetic.furniture import (
+    Footprint,
+    FurnitureMaterials,
+    door_zones,
+    free_table,
+    furnish_room,
+)
+from mgslam.datasets.synthetic.layout import Door, Room, build_architecture, ceiling_lights
+from mgslam.datasets.synthetic.scene import DoorStop, RoomStop, Scene, SceneAssembler, Tour, random_rotation
+
+WALL_THICKNESS_M = 0.12
+PAINTS = np.array(
+    [
+        [0.90, 0.89, 0.85],
+        [0.82, 0.84, 0.86],
+        [0.86, 0.80, 0.70],
+        [0.72, 0.80, 0.86],
+        [0.76, 0.82, 0.72],
+        [0.88, 0.78, 0.74],
+        [0.66, 0.68, 0.70],
+    ]
+)
+
+
+def _paint(asm: SceneAssembler, rng: np.random.Generator, size: int, name: str = "paint") -> int:
+    return asm.material(tex.plain(rng, size, PAINTS[rng.integers(len(PAINTS))], name))
+
+
+def _furniture_materials(
+    asm: SceneAssembler, rng: np.random.Generator, size: int, plain: bool
+) -> FurnitureMaterials:
+    """Textured furniture (wood, fabric, books, cartons) or, for ``plain``, painted surfaces only."""
+    small = size // 2
+
+    def flat(colour, name):
+        return asm.material(tex.plain(rng, small, np.asarray(colour), name))
+
+    painted = flat(PAINTS[rng.integers(len(PAINTS))] * 0.95, "painted furniture")
+    metal = flat([0.55, 0.56, 0.58], "metal")
+    if plain:
+        body = flat([0.78, 0.74, 0.68], "plain furniture")
+        return FurnitureMaterials(body, painted, body, (painted,), metal, body, metal)
+    return FurnitureMaterials(
+        wood=asm.material(tex.wood_laminate(rng, size)),
+        painted=painted,
+        fabric=asm.material(tex.fabric(rng, small)),
+        books=tuple(asm.material(tex.books(rng, small)) for _ in range(3)),
+        screen=asm.material(tex.screen(rng, small)),
+        cardboard=asm.material(tex.cardboard(rng, small)),
+        metal=metal,
+    )
+
+
+def _table_spot(room: Room, avoid: list[Footprint], size_xy, rng: np.random.Generator, near: np.ndarray):
+    """A free spot for a free-standing table close to ``near``, 0.6 m clear of ``avoid``."""
+    for _ in range(200):
+        centre = near + rng.uniform(-0.6, 0.6, 2)
+        probe = Footprint(
+            "table", tuple(centre - np.asarray(size_xy) / 2), tuple(centre + np.asarray(size_xy) / 2), 0.0
+        )
+        inside = room.contains(np.stack([probe.lo_m, probe.hi_m]), margin_m=0.8).all()
+        if inside and not any(probe.overlaps(fp, 0.6) for fp in avoid):
+            return centre
+    return None
+
+
+def _living_room(asm, rooms, doors, room_id, rng, size, mats, n_pieces, posters, table=True, rug=True):
+    """Furniture, posters, a rug and a coffee table in one room; returns the footprints."""
+    footprints = furnish_room(asm.builder, rooms, doors, room_id, rng, mats, n_pieces)
+    room = rooms[room_id]
+    centre = room.centre_m + rng.uniform(-0.3, 0.3, 2)
+    if rug:
+        rug_size = (rng.uniform(1.5, 2.2), rng.uniform(1.1, 1.6))
+        lay_rug(asm.builder, room_id, centre, rug_size, asm.material(tex.rug(rng, size // 2)))
+    if table:
+        table_size = (rng.uniform(0.8, 1.1), rng.uniform(0.5, 0.7))
+        spot = _table_spot(room, footprints + door_zones(rooms, doors), table_size, rng, centre)
+        if spot is not None:
+            footprints.append(
+                free_table(asm.builder, room, room_id, spot, table_size, mats, rng.uniform(0.42, 0.5))
+            )
+    if posters:
+        materials = [asm.material(tex.poster(rng, size // 2, i)) for i in range(posters)]
+        plain_sides = tuple(s for s, m in room.walls.items() if not asm.materials[m].textured)
+        hang_posters(
+            asm.builder, rooms, doors, room_id, footprints, materials, rng, plain_sides or tuple(room.walls)
+        )
+    return footprints
+
+
+def _finish(asm, preset, rooms, doors, footprints, rng, tour, default_frames, size) -> Scene:
+    trim = asm.material(tex.plain(rng, size // 4, np.array([0.93, 0.93, 0.91]), "trim"))
+    build_architecture(asm.builder, rooms, doors, trim)
+    fixture = asm.material(tex.plain(rng, size // 4, np.array([0.98, 0.98, 0.97]), "light panel"))
+    lights = ceiling_lights(rooms, asm.builder, fixture)
+    return asm.finish(
+        preset=preset,
+        rooms=rooms,
+        doors=doors,
+        footprints=footprints,
+        lights_m=lights,
+        world_from_manhattan=random_rotation(rng),
+        tour=tour,
+        default_frames=default_frames,
+    )
+
+
+def _walls(main: int, accent: int | None = None, accent_side: str = "S") -> dict[str, int]:
+    walls = {side: main for side in "WESN"}
+    if accent is not None:
+        walls[accent_side] = accent
+    return walls
+
+
+def _room_and_study(asm, rng, size, plain: bool, width_range=(4.6, 5.8), depth_range=(3.8, 4.6)):
+    """A main room with a study behind a door in its east wall."""
+    w, d, h = rng.uniform(*width_range), rng.uniform(*depth_range), rng.uniform(2.6, 2.85)
+    paint = _paint(asm, rng, size)
+    if plain:
+        floor = asm.material(tex.plain(rng, size, np.array([0.62, 0.62, 0.60]), "linoleum"))
+        ceiling = asm.material(tex.plain(rng, size, np.array([0.92, 0.92, 0.90]), "ceiling paint"))
+        accent = _paint(asm, rng, size, "accent paint")
+        study_floor, study_ceiling = floor, ceiling
+    else:
+        floor = asm.material(tex.wood_floor(rng, size))
+        ceiling = asm.material(tex.plain(rng, size, np.array([0.92, 0.92, 0.90]), "ceiling paint"))
+        accent = asm.material(tex.brick(rng, size))
+        study_floor = asm.material(tex.tiles(rng, size) if rng.uniform() < 0.5 else tex.carpet(rng, size))
+        study_ceiling = asm.material(tex.ceiling_panels(rng, size))
+    main = Room(
+        "main", (0.0, 0.0), (w, d), h, floor, ceiling, _walls(paint, accent, str(rng.choice(["S", "N"])))
+    )
+    sw, sd = rng.uniform(2.2, 2.8), rng.uniform(2.6, 3.2)
+    y0 = rng.uniform(-0.5, d - sd + 0.5)
+    x0 = w + WALL_THICKNESS_M
+    study = Room(
+        "study", (x0, y0), (x0 + sw, y0 + sd), h, study_floor, study_ceiling, _walls(_paint(asm, rng, size))
+    )
+    lo, hi = max(0.0, y0) + 0.7, min(d, y0 + sd) - 0.7
+    door = Door(0, 1, "x", rng.uniform(lo, hi))
+    return [main, study], [door]
+
+
+def room(rng: np.random.Generator, size: int) -> Scene:
+    """A furnished living room (wood floor, brick accent wall, posters, rug) with a study next door."""
+    asm = SceneAssembler()
+    rooms, doors = _room_and_study(asm, rng, size, plain=False)
+    mats = _furniture_materials(asm, rng, size, plain=False)
+    footprints = _living_room(asm, rooms, doors, 0, rng, size, mats, n_pieces=6, posters=3)
+    footprints += furnish_room(asm.builder, rooms, doors, 1, rng, mats, 2, kinds=("shelf", "desk"))
+    tour = Tour((RoomStop(0, 6),))
+    return _finish(asm, "room", rooms, doors, footprints, rng, tour, 300, size)
+
+
+def textureless(rng: np.random.Generator, size: int) -> Scene:
+    """The same kind of room with plain paint, plain floor and plain furniture: edges and lines only."""
+    asm = SceneAssembler()
+    rooms, doors = _room_and_study(asm, rng, size, plain=True)
+    mats = _furniture_materials(asm, rng, size, plain=True)
+    footprints = furnish_room(asm.builder, rooms, doors, 0, rng, mats, 4, kinds=("cabinet", "cartons"))
+    table_size = (1.0, 0.6)
+    spot = _table_spot(rooms[0], footprints + door_zones(rooms, doors), table_size, rng, rooms[0].centre_m)
+    if spot is not None:
+        footprints.append(free_table(asm.builder, rooms[0], 0, spot, table_size, mats))
+    tour = Tour((RoomStop(0, 6),))
+    return _finish(asm, "textureless", rooms, doors, footprints, rng, tour, 300, size)
+
+
+def partial(rng: np.random.Generator, size: int) -> Scene:
+    """A long room scanned only from its west end, looking west: the east floor is never seen."""
+    asm = SceneAssembler()
+    rooms, doors = _room_and_study(
+        asm, rng, size, plain=False, width_range=(6.8, 7.6), depth_range=(4.4, 5.0)
+    )
+    mats = _furniture_materials(asm, rng, size, plain=False)
+    footprints = _living_room(asm, rooms, doors, 0, rng, size, mats, n_pieces=8, posters=4)
+    main = rooms[0]
+    region = (
+        (main.lo_m[0], main.lo_m[1]),
+        (main.lo_m[0] + 0.45 * (main.hi_m[0] - main.lo_m[0]), main.hi_m[1]),
+    )
+    tour = Tour((RoomStop(0, 5, region_m=region, yaw_deg=(110.0, 250.0)),), pitch_deg=(-32.0, -10.0))
+    return _finish(asm, "partial", rooms, doors, footprints, rng, tour, 300, size)
+
+
+def loop(rng: np.random.Generator, size: int) -> Scene:
+    """Two rooms joined by two doors; the path leaves through one, returns through the other to its start."""
+    asm = SceneAssembler()
+    d, h = rng.uniform(4.2, 5.0), rng.uniform(2.6, 2.85)
+    wa, wb = rng.uniform(4.2, 5.0), rng.uniform(3.8, 4.6)
+    a = Room(
+        "west",
+        (0.0, 0.0),
+        (wa, d),
+        h,
+        asm.material(tex.wood_floor(rng, size)),
+        asm.material(tex.plain(rng, size, np.array([0.92, 0.92, 0.9]), "ceiling paint")),
+        _walls(_paint(asm, rng, size), asm.material(tex.brick(rng, size)), "W"),
+    )
+    b = Room(
+        "east",
+        (wa + WALL_THICKNESS_M, 0.0),
+        (wa + WALL_THICKNESS_M + wb, d),
+        h,
+        asm.material(tex.tiles(rng, size)),
+        asm.material(tex.ceiling_panels(rng, size)),
+        _walls(_paint(asm, rng, size)),
+    )
+    rooms = [a, b]
+    doors = [Door(0, 1, "x", rng.uniform(0.9, 0.3 * d)), Door(0, 1, "x", rng.uniform(0.7 * d, d - 0.9))]
+    mats = _furniture_materials(asm, rng, size, plain=False)
+    footprints = _living_room(asm, rooms, doors, 0, rng, size, mats, n_pieces=5, posters=2)
+    footprints += _living_room(asm, rooms, doors, 1, rng, size, mats, n_pieces=4, posters=2, rug=False)
+    south = ((0.0, 0.0), (wa, 0.5 * d))
+    north = ((0.0, 0.5 * d), (wa, d))
+    tour = Tour(
+        (
+            RoomStop(0, 2, region_m=south),
+            DoorStop(0),
+            RoomStop(1, 3),
+            DoorStop(1, forward=False),
+            RoomStop(0, 2, region_m=north),
+        ),
+        closed=True,
+    )
+    return _finish(asm, "loop", rooms, doors, footprints, rng, tour, 600, size)
+
+
+def multiroom(rng: np.random.Generator, size: int) -> Scene:
+    """A living room with a kitchen to the east and a bedroom to the north."""
+    asm = SceneAssembler()
+    h = rng.uniform(2.6, 2.85)
+    wa, da = rng.uniform(4.6, 5.4), rng.uniform(4.0, 4.6)
+    ceiling = asm.material(tex.plain(rng, size, np.array([0.92, 0.92, 0.9]), "ceiling paint"))
+    living = Room(
+        "living",
+        (0.0, 0.0),
+        (wa, da),
+        h,
+        asm.material(tex.wood_floor(rng, size)),
+        ceiling,
+        _walls(_paint(asm, rng, size), asm.material(tex.brick(rng, size)), "W"),
+    )
+    kx = wa + WALL_THICKNESS_M
+    kitchen = Room(
+        "kitchen",
+        (kx, 0.3),
+        (kx + rng.uniform(3.0, 3.6), da - 0.2),
+        h,
+        asm.material(tex.tiles(rng, size)),
+        asm.material(tex.ceiling_panels(rng, size)),
+        _walls(_paint(asm, rng, size), asm.material(tex.tiles(rng, size, tile_m=0.15)), "E"),
+    )
+    by = da + WALL_THICKNESS_M
+    bedroom = Room(
+        "bedroom",
+        (0.4, by),
+        (rng.uniform(3.8, 4.4), by + rng.uniform(3.0, 3.6)),
+        h,
+        asm.material(tex.carpet(rng, size)),
+        ceiling,
+        _walls(_paint(asm, rng, size)),
+    )
+    rooms = [living, kitchen, bedroom]
+    doors = [Door(0, 1, "x", rng.uniform(1.3, da - 1.3)), Door(0, 2, "y", rng.uniform(1.4, 2.8))]
+    mats = _furniture_materials(asm, rng, size, plain=False)
+    footprints = _living_room(asm, rooms, doors, 0, rng, size, mats, n_pieces=5, posters=2)
+    footprints += furnish_room(asm.builder, rooms, doors, 1, rng, mats, 4, kinds=("cabinet", "cartons"))
+    footprints += _living_room(asm, rooms, doors, 2, rng, size, mats, n_pieces=3, posters=2, table=False)
+    tour = Tour(
+        (
+            RoomStop(0, 2),
+            DoorStop(0),
+            RoomStop(1, 3),
+            DoorStop(0, forward=False),
+            RoomStop(0, 1),
+            DoorStop(1),
+            RoomStop(2, 3),
+        )
+    )
+    return _finish(asm, "multiroom", rooms, doors, footprints, rng, tour, 900, size)
+
+
+PRESETS: dict[str, Callable[[np.random.Generator, int], Scene]] = {
+    "room": room,
+    "textureless": textureless,
+    "partial": partial,
+    "loop": loop,
+    "multiroom": multiroom,
+}
