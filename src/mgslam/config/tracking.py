@@ -46,9 +46,9 @@ class TrackingConfig:
     ba_rounds: int = doc_field(2, "outlier-rejection rounds of local bundle adjustment")
     ba_iterations: int = doc_field(8, "LM iterations per local-BA round")
     ba_threads: int = doc_field(1, "OpenMP threads of local BA (the tracking thread uses the other core)")
-    local_ba_keyframes: int = doc_field(10, "covisible keyframes optimised with each new keyframe")
+    local_ba_keyframes: int = doc_field(20, "covisible keyframes optimised with each new keyframe")
     local_ba_fixed_keyframes: int = doc_field(
-        8, "most keyframes held fixed in local BA (those sharing most points)"
+        10, "most keyframes held fixed in local BA (those sharing most points)"
     )
     motion_radius_px: float = doc_field(
         15.0, "search radius of motion-model tracking (times the octave scale)"
@@ -56,11 +56,19 @@ class TrackingConfig:
     local_map_radius_px: float = doc_field(
         3.0, "search radius of local-map tracking (times the octave scale)"
     )
+    local_map_radius_wide_px: float = doc_field(
+        10.0, "local-map search radius when the pose came from descriptor matching or relocalisation"
+    )
     line_radius_px: float = doc_field(20.0, "line projection search: endpoint distance to the predicted line")
     projection_max_hamming: int = doc_field(
         100,
         "ORB Hamming distance accepted by projection searches (ORB-SLAM's TH_HIGH); "
         "descriptor matching keeps the feature config's",
+    )
+    vo_points: int = doc_field(
+        0,
+        "motion-model tracking also matches up to this many of the last frame's unmapped keypoints "
+        "with depth, closest first (temporary points of ORB-SLAM2 RGB-D); 0 disables",
     )
     min_motion_matches: int = doc_field(
         20, "motion-model tracking needs this many matches (else widen, then fall back)"
@@ -118,7 +126,7 @@ class TrackingConfig:
             check(getattr(self, name) >= 1, o, name, f"must be >= 1, got {getattr(self, name)}")
         check(self.local_ba_keyframes >= 1, o, "local_ba_keyframes", "must be >= 1")
         check(self.local_ba_fixed_keyframes >= 1, o, "local_ba_fixed_keyframes", "must be >= 1")
-        for name in ("motion_radius_px", "local_map_radius_px", "line_radius_px"):
+        for name in ("motion_radius_px", "local_map_radius_px", "local_map_radius_wide_px", "line_radius_px"):
             check(getattr(self, name) > 0, o, name, "must be > 0")
         for name in (
             "min_motion_matches",
@@ -130,6 +138,7 @@ class TrackingConfig:
         ):
             check(getattr(self, name) >= 3, o, name, f"must be >= 3, got {getattr(self, name)}")
         check(0 < self.projection_max_hamming <= 256, o, "projection_max_hamming", "must be in (0, 256]")
+        check(self.vo_points >= 0, o, "vo_points", "must be >= 0")
         check(self.local_keyframes >= 1, o, "local_keyframes", "must be >= 1")
         check(self.covisible_per_keyframe >= 0, o, "covisible_per_keyframe", "must be >= 0")
         check(self.kf_max_frames >= 1, o, "kf_max_frames", "must be >= 1")

@@ -148,18 +148,14 @@ class LocalMapper:
         with self.map.lock:
             for kind, recent in self._recent.items():
                 table = self.map.table(kind)
-                keep = []
-                for lm in recent:
-                    if not table.alive[lm]:
-                        continue
-                    age = current_kf - int(table.first_kf[lm])
-                    if table.found_ratio(np.array([lm]))[0] < c.landmark_min_found_ratio or (
-                        age >= 2 and len(table.observations[lm]) < 2
-                    ):
-                        self.map.kill_landmark(kind, lm)
-                    elif age < 3:
-                        keep.append(lm)
-                self._recent[kind] = keep
+                ids = np.asarray(recent, np.int64)
+                ids = ids[table.alive[ids]]
+                age = current_kf - table.first_kf[ids]
+                n_obs = np.fromiter((len(table.observations[i]) for i in ids), np.int64, len(ids))
+                bad = (table.found_ratio(ids) < c.landmark_min_found_ratio) | ((age >= 2) & (n_obs < 2))
+                for lm in ids[bad]:
+                    self.map.kill_landmark(kind, int(lm))
+                self._recent[kind] = [int(i) for i in ids[~bad & (age < 3)]]
 
     def _fuse_into_neighbours(self, kf: Keyframe) -> None:
         """Projects the keyframe's points into its neighbours: fuses duplicates, adds observations."""

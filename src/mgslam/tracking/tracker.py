@@ -91,6 +91,16 @@ class _Current:
     point_lm: np.ndarray
     line_lm: np.ndarray
     cam_from_world: np.ndarray
+    #: Keypoints matched to temporary "visual odometry" points of the last frame (ORB-SLAM2
+    #: RGB-D): their indices and the points (world) they observe; used by pose optimisation only.
+    vo_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    vo_in_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def clear_associations(self) -> None:
+        self.point_lm[:] = -1
+        self.line_lm[:] = -1
+        self.vo_index = np.zeros(0, np.int64)
+        self.vo_in_world = np.zeros((0, 3))
 
 
 class Tracker:
@@ -234,12 +244,19 @@ class Tracker:
             )
 
         with self.timer.stage("track"):
-            ok = self._track_initial(cur)
+            source = self._track_initial(cur)
         timings["track"] = self.timer.last_ms("track")
+        ok = source is not None
         n_p = n_l = 0
         if ok:
+            # A pose from descriptor matching is coarser than a motion-model one: search wider.
+            radius = (
+                self.config.local_map_radius_px
+                if source == "motion"
+                else self.config.local_map_radius_wide_px
+            )
             with self.timer.stage("local_map"):
-                n_p, n_l = self._track_local_map(cur)
+                n_p, n_l = self._track_local_map(cur, radius)
             timings["local_map"] = self.timer.last_ms("local_map")
             recently_relocalised = cur.index - self._last_reloc_index < self.config.kf_max_frames
             needed = (
@@ -447,42 +464,55 @@ class Tracker:
     # ---- pose estimation ----
 
     def _optimise(self, cur: _Current, start: np.ndarray) -> tuple[int, int]:
-        """Pose optimisation over the current associations; drops outliers; returns inlier counts."""
+        """Pose optimisation over the current associations; drops outliers.
+
+        Returns the point and line landmark inliers (temporary visual-odometry points help the
+        pose but are not counted).
+        """
         pi = np.flatnonzero(cur.point_lm >= 0)
         li = np.flatnonzero(cur.line_lm >= 0)
         with self.map.lock:
             pts = self.map.points.geometry[cur.point_lm[pi]].copy()
             lns = self.map.lines.geometry[cur.line_lm[li]].copy()
+        rows = np.concatenate([pi, cur.vo_index])
         pose, result = optimize_pose(
-            self._settings, start, pts, point_rows(cur.obs, pi), lns, line_rows(cur.obs, li, lns, start)
+            self._settings,
+            start,
+            np.concatenate([pts, cur.vo_in_world]),
+            point_rows(cur.obs, rows),
+            lns,
+            line_rows(cur.obs, li, lns, start),
         )
-        cur.point_lm[pi[~result.point_inlier]] = -1
+        map_inlier, vo_inlier = result.point_inlier[: len(pi)], result.point_inlier[len(pi) :]
+        cur.point_lm[pi[~map_inlier]] = -1
         cur.line_lm[li[~result.line_inlier]] = -1
+        cur.vo_index, cur.vo_in_world = cur.vo_index[vo_inlier], cur.vo_in_world[vo_inlier]
         cur.cam_from_world = pose
-        return int(result.point_inlier.sum()), int(result.line_inlier.sum())
+        return int(map_inlier.sum()), int(result.line_inlier.sum())
 
-    def _track_initial(self, cur: _Current) -> bool:
-        """Motion model, else reference keyframe, else relocalisation; sets associations and pose."""
+    def _track_initial(self, cur: _Current) -> str | None:
+        """Motion model, else reference keyframe, else relocalisation; sets associations and pose.
+
+        Returns which one succeeded (``"motion"``, ``"reference"``, ``"relocalisation"``) or None.
+        """
         if (
             self._last is not None
             and self._velocity is not None
             and cur.index - self._last.index <= MAX_MOTION_GAP
         ):
             if self._track_motion_model(cur):
-                return True
+                return "motion"
         if self._last is not None and cur.index - self._last.index <= MAX_MOTION_GAP:
-            cur.point_lm[:] = -1
-            cur.line_lm[:] = -1
+            cur.clear_associations()
             if self._track_reference_keyframe(cur):
-                return True
-        cur.point_lm[:] = -1
-        cur.line_lm[:] = -1
+                return "reference"
+        cur.clear_associations()
         ok = self._relocalise(cur)
         if ok:
             self._last_reloc_index = cur.index
             self._velocity = None
         logger.debug("frame %d: relocalisation %s", cur.index, "succeeded" if ok else "failed")
-        return ok
+        return "relocalisation" if ok else None
 
     def _track_motion_model(self, cur: _Current) -> bool:
         c = self.config
@@ -494,29 +524,36 @@ class Tracker:
             sel = sel[alive]
             lms = last.point_lm[sel]
             geometry = self.map.points.geometry[lms].copy()
-            desc = self.map.points.descriptors[lms].copy()
             lsel = np.flatnonzero(last.line_lm >= 0)
             lsel = lsel[self.map.lines.alive[last.line_lm[lsel]]]
             llms = last.line_lm[lsel]
             lgeometry = self.map.lines.geometry[llms].copy()
             ldesc = self.map.lines.descriptors[llms].copy()
+        vo = self._vo_candidates(last)
+        lp = last.features.points
+        vo_in_world = transform_points(invert(last.cam_from_world), lp.points_in_cam[vo].astype(np.float64))
+        query = np.concatenate([sel, vo])
         pf = cur.features.points
         for radius in (c.motion_radius_px, 2 * c.motion_radius_px):
             m = search_points_by_projection(
                 pf,
-                geometry,
-                desc,
+                np.concatenate([geometry, vo_in_world]),
+                lp.descriptors[query],
                 predicted,
                 self.camera,
                 radius,
-                landmark_octave=last.features.points.octave[sel],
+                landmark_octave=lp.octave[query],
                 octave_window=1,
                 scale_factors=cur.features.point_scale_factors,
-                landmark_angle_deg=last.features.points.angle_deg[sel],
+                landmark_angle_deg=lp.angle_deg[query],
                 config=self._projection_matching,
             )
-            if len(m) >= c.min_motion_matches:
+            if int((m.index_a < len(sel)).sum()) >= c.min_motion_matches:
                 break
+        is_vo = m.index_a >= len(sel)
+        cur.vo_index = m.index_b[is_vo].astype(np.int64)
+        cur.vo_in_world = vo_in_world[m.index_a[is_vo] - len(sel)]
+        m = m.subset(~is_vo)
         lm_matches = search_lines_by_projection(
             cur.features.lines,
             lgeometry,
@@ -532,6 +569,12 @@ class Tracker:
         cur.line_lm[lm_matches.index_b] = llms[lm_matches.index_a]
         n_p, n_l = self._optimise(cur, predicted)
         return n_p + n_l >= c.min_pose_inliers
+
+    def _vo_candidates(self, last: _Current) -> np.ndarray:
+        """Up to ``config.vo_points`` unmapped keypoints of the last frame with depth, closest first."""
+        pts = last.features.points
+        cand = np.flatnonzero((last.point_lm < 0) & pts.has_depth & (pts.depth_m < self.config.max_depth_m))
+        return cand[np.argsort(pts.depth_m[cand], kind="stable")][: self.config.vo_points]
 
     def _track_reference_keyframe(self, cur: _Current) -> bool:
         c = self.config
@@ -635,7 +678,7 @@ class Tracker:
                 self._ref_kf = best
             return [self.map.keyframes[k] for k in local]
 
-    def _track_local_map(self, cur: _Current) -> tuple[int, int]:
+    def _track_local_map(self, cur: _Current, radius_px: float) -> tuple[int, int]:
         c = self.config
         local = self._local_keyframes(cur)
         centre = invert(cur.cam_from_world)[:3, 3]
@@ -681,7 +724,7 @@ class Tracker:
             desc[vis],
             cur.cam_from_world,
             self.camera,
-            c.local_map_radius_px,
+            radius_px,
             landmark_octave=octave,
             octave_window=1,
             scale_factors=cur.features.point_scale_factors,
@@ -689,6 +732,8 @@ class Tracker:
         )
         free = cur.point_lm[m.index_b] < 0
         cur.point_lm[m.index_b[free]] = lms[vis[m.index_a[free]]]
+        keep = cur.point_lm[cur.vo_index] < 0  # a landmark replaces a temporary point
+        cur.vo_index, cur.vo_in_world = cur.vo_index[keep], cur.vo_in_world[keep]
         if len(llms):
             ml = search_lines_by_projection(
                 cur.features.lines,
