@@ -57,7 +57,7 @@ class TrackingConfig:
         3.0, "search radius of local-map tracking (times the octave scale)"
     )
     local_map_radius_wide_px: float = doc_field(
-        10.0, "local-map search radius when the pose came from descriptor matching or relocalisation"
+        10.0, "local-map search radius right after a relocalisation (times the octave scale)"
     )
     line_radius_px: float = doc_field(20.0, "line projection search: endpoint distance to the predicted line")
     projection_max_hamming: int = doc_field(

@@ -249,11 +249,11 @@ class Tracker:
         ok = source is not None
         n_p = n_l = 0
         if ok:
-            # A pose from descriptor matching is coarser than a motion-model one: search wider.
+            # A relocalised pose (EPnP on few matches) is coarse: search wider (ORB-SLAM2).
             radius = (
-                self.config.local_map_radius_px
-                if source == "motion"
-                else self.config.local_map_radius_wide_px
+                self.config.local_map_radius_wide_px
+                if source == "relocalisation"
+                else self.config.local_map_radius_px
             )
             with self.timer.stage("local_map"):
                 n_p, n_l = self._track_local_map(cur, radius)
