@@ -8,6 +8,7 @@ that wraps at their edges does not show.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from mgslam.datasets.synthetic.textures import Material
@@ -17,10 +18,16 @@ def _mip_chain(image: np.ndarray) -> list[np.ndarray]:
     """Levels from S×S down to 4×4 by exact 2×2 box averages (keeps tiling textures periodic)."""
     levels = [image.astype(np.float32)]
     while levels[-1].shape[0] > 4:
-        prev = levels[-1]
-        h = prev.shape[0] // 2
-        levels.append(prev.reshape(h, 2, h, 2, 3).mean(axis=(1, 3)))
+        half = levels[-1].shape[0] // 2
+        levels.append(cv2.resize(levels[-1], (half, half), interpolation=cv2.INTER_AREA))
     return levels
+
+
+def _pack(rgb: np.ndarray) -> np.ndarray:
+    """N×3 values 0..255 → N uint64 with R, G, B in the 16-bit lanes 0, 1, 2 (little endian)."""
+    lanes = np.zeros((len(rgb), 4), np.uint16)
+    lanes[:, :3] = np.clip(rgb + 0.5, 0, 255)
+    return lanes.view("<u8").ravel()
 
 
 class TextureAtlas:

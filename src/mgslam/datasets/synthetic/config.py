@@ -56,6 +56,9 @@ class SynthConfig:
     heldout_views: int = doc_field(8, "number of held-out views off the trajectory (noise-free)")
     texture_size_px: int = doc_field(1024, "side of each procedural texture (power of two)")
     shadows: bool = doc_field(True, "cast shadow rays towards the lights")
+    blur_sigma_px: float = doc_field(
+        0.6, "Gaussian blur of the colour images (a lens is never perfectly sharp)"
+    )
     workers: int = doc_field(
         2, "threads that render, add noise and write frames in parallel; 0 = all in the calling thread"
     )
@@ -67,6 +70,7 @@ class SynthConfig:
         check(self.width >= 16 and self.height >= 16, name, "width/height", "must be >= 16 pixels")
         check(self.focal_px_at_640 > 0, name, "focal_px_at_640", "must be > 0")
         check(self.fps > 0, name, "fps", "must be > 0")
+        check(self.blur_sigma_px >= 0, name, "blur_sigma_px", "must be >= 0")
         check(self.depth_scale > 0, name, "depth_scale", "must be > 0")
         check(self.heldout_views >= 0, name, "heldout_views", "must be >= 0")
         size = self.texture_size_px

@@ -263,7 +263,13 @@ def _generate(
         free = FreeSpace(scene)
         path = plan_path(scene, n_frames, config.fps, np.random.default_rng([config.seed, 1]), free)
     with timer.stage("lighting"):
-        renderer = Renderer(scene, camera, config.shadows, threads=1 if config.workers else 0)
+        renderer = Renderer(
+            scene,
+            camera,
+            config.shadows,
+            threads=1 if config.workers else 0,
+            blur_sigma_px=config.blur_sigma_px,
+        )
     grid = FloorGrid(scene)
     make_frame_folders(staging)
     job = _FrameJob(config, scene, renderer, grid, staging)
@@ -271,38 +277,35 @@ def _generate(
 
     with timer.stage("heldout"):
         heldout = _select_heldout(config, scene, free, renderer, path.manhattan_from_cam[:, :3, 3])
+        if len(heldout) < config.heldout_views:
+            logger.warning(
+                "only %d of %d held-out views found off the trajectory", len(heldout), config.heldout_views
+            )
         heldout_folder = staging / "heldout"
-        make_frame_folders(heldout_folder)
-        _run_frames(
-            _FrameJob(config, scene, renderer, grid, heldout_folder),
-            heldout,
-            False,
-            False,
-            config.workers,
-            None,
-            StageTimer(),
-        )
+        if len(heldout):
+            make_frame_folders(heldout_folder)
+            heldout_job = _FrameJob(config, scene, renderer, grid, heldout_folder)
+            _run_frames(heldout_job, heldout, False, False, config.workers, None, StageTimer())
     summary = _summary(config, scene, path.length_m, grid, results, len(heldout))
     with timer.stage("files"):
         title = f"synthetic {config.preset} seed {config.seed} (mgslam synth)"
+        trajectory = _world(scene, path.manhattan_from_cam)
+        readme = _readme(config, scene, camera, n_frames, heldout=False)
         write_sequence_metadata(
-            staging,
-            camera,
-            config.depth_scale,
-            path.timestamps_s,
-            _world(scene, path.manhattan_from_cam),
-            title,
-            _readme(config, scene, camera, n_frames, heldout=False),
+            staging, camera, config.depth_scale, path.timestamps_s, trajectory, title, readme
         )
-        write_sequence_metadata(
-            heldout_folder,
-            camera,
-            config.depth_scale,
-            np.arange(len(heldout)) / config.fps,
-            _world(scene, heldout),
-            title + " held-out views",
-            _readme(config, scene, camera, len(heldout), heldout=True),
-        )
+        if len(heldout):
+            readme = _readme(config, scene, camera, len(heldout), heldout=True)
+            timestamps = np.arange(len(heldout)) / config.fps
+            write_sequence_metadata(
+                heldout_folder,
+                camera,
+                config.depth_scale,
+                timestamps,
+                _world(scene, heldout),
+                f"{title} held-out views",
+                readme,
+            )
         _write_scene_files(staging / "scene", config, scene, summary)
     return summary
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import open3d as o3d
 
@@ -44,9 +45,12 @@ class Renderer:
     Args:
         shadows: cast shadow rays when baking the lighting.
         threads: ray-casting threads (0 = all cores).
+        blur_sigma_px: Gaussian blur of the colour image, as a real lens softens edges (0 = none).
     """
 
-    def __init__(self, scene: Scene, camera: Camera, shadows: bool = True, threads: int = 0) -> None:
+    def __init__(
+        self, scene: Scene, camera: Camera, shadows: bool = True, threads: int = 0, blur_sigma_px: float = 0.0
+    ) -> None:
         mesh = scene.mesh
         self._raycaster = o3d.t.geometry.RaycastingScene()
         self._raycaster.add_triangles(
@@ -55,6 +59,7 @@ class Renderer:
         )
         self.camera = camera
         self.threads = threads
+        self.blur_sigma_px = blur_sigma_px
         self.atlas = TextureAtlas(scene.materials)
         self.lightmap = Lightmap(mesh, scene.lights_m, self._raycaster if shadows else None, threads=threads)
         self._labels = mesh.labels
@@ -107,6 +112,8 @@ class Renderer:
         irradiance = self.lightmap.sample(quad.reshape(n), quad_coords(face, bary).reshape(n, 2))
         gain = np.where(hit.reshape(n), irradiance * np.float32(EXPOSURE / 256.0), 0.0).astype(np.float32)
         rgb = np.stack([red * gain, green * gain, blue * gain], axis=-1).reshape(*t.shape, 3)
+        if self.blur_sigma_px > 0:
+            rgb = cv2.GaussianBlur(rgb, (0, 0), self.blur_sigma_px)
         return View(
             rgb=np.clip(rgb + 0.5, 0, 255).astype(np.uint8),
             depth_m=t,

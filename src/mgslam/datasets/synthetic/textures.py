@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+import scipy.fft
 
 
 @dataclass(frozen=True)
@@ -38,11 +39,11 @@ def periodic_noise(rng: np.random.Generator, size: int, sigma_px: tuple[float, f
         sigma_px: blur sigma in pixels, one value or ``(along u, along v)`` for streaks.
     """
     su, sv = (sigma_px, sigma_px) if np.isscalar(sigma_px) else sigma_px
-    spectrum = np.fft.rfft2(rng.standard_normal((size, size)))
-    fv = np.fft.fftfreq(size)[:, None]
-    fu = np.fft.rfftfreq(size)[None, :]
-    spectrum *= np.exp(-2.0 * np.pi**2 * ((su * fu) ** 2 + (sv * fv) ** 2))
-    field = np.fft.irfft2(spectrum, s=(size, size))
+    spectrum = scipy.fft.rfft2(rng.standard_normal((size, size), dtype=np.float32), workers=-1)
+    fv = np.fft.fftfreq(size)[:, None].astype(np.float32)
+    fu = np.fft.rfftfreq(size)[None, :].astype(np.float32)
+    spectrum *= np.exp(np.float32(-2.0 * np.pi**2) * ((su * fu) ** 2 + (sv * fv) ** 2))
+    field = scipy.fft.irfft2(spectrum, s=(size, size), workers=-1)
     field -= field.mean()
     return (field / max(field.std(), 1e-12)).astype(np.float32)
 

@@ -91,4 +91,5 @@ def test_demo_synthesises_the_default_room_and_prints_its_summary(tmp_path, caps
         )
         == 0
     )
-    assert len(open_sequence(tmp_path / "demo" / "data")) == 3
+    rerun = open_sequence(tmp_path / "demo" / "data")
+    assert len(rerun) == 3 and rerun.heldout() is None  # no held-out views asked for: no heldout/ folder

@@ -61,8 +61,8 @@ def _median_orb(path) -> float:
 
 
 def test_textureless_preset_yields_far_fewer_orb_keypoints(synth):
-    fields = {"seed": 0, "frames": 6, "width": 320, "height": 240, "noise": False, "heldout_views": 1}
-    room, _ = synth("orb_room", preset="room", **fields)
-    plain, summary = synth("orb_textureless", preset="textureless", **fields)
+    fields = {"seed": 0, "frames": 8, "width": 320, "height": 240, "noise": False, "heldout_views": 0}
+    room, _ = synth("orb_room", preset="room", texture_size_px=512, **fields)
+    plain, summary = synth("orb_textureless", preset="textureless", texture_size_px=512, **fields)
     assert _median_orb(plain) < 0.3 * _median_orb(room)
     assert summary.plain_pixel_fraction > 0.95
