@@ -5,6 +5,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 NATIVE_SOURCES := $(shell find csrc -name '*.cc' -o -name '*.h' 2>/dev/null) CMakeLists.txt
+# The editable install maps the package's files when it is made, so a new module needs a reinstall.
+PACKAGE_FILES := $(shell find src/mgslam -name '*.py' 2>/dev/null)
 # System packages the native build and open3d (libusb) need (Debian names).
 SYSTEM_PACKAGES := libeigen3-dev libusb-1.0-0
 
@@ -27,9 +29,9 @@ $(VENV)/.setup-stamp: pyproject.toml
 	$(PIP) install -q --no-build-isolation -e ".[dev]"
 	@touch $@ $(VENV)/.native-stamp
 
-# Rebuilds the native core when a C++ source changes.
-$(VENV)/.native-stamp: $(NATIVE_SOURCES) | $(VENV)/.setup-stamp
-	@echo "mgslam setup: building the native core mgslam._core"
+# Rebuilds the native core when a C++ source changes, and re-maps the package when a module is added.
+$(VENV)/.native-stamp: $(NATIVE_SOURCES) $(PACKAGE_FILES) | $(VENV)/.setup-stamp
+	@echo "mgslam setup: building the native core mgslam._core and installing the package (editable)"
 	$(PIP) install -q --no-build-isolation --no-deps -e .
 	@touch $@
 
