@@ -112,18 +112,17 @@ struct Args {
 struct Scratch {
   std::vector<float> mx, my, A, B, C, op, col;
   std::vector<int32_t> rlo, rhi;
+  std::vector<int32_t> row_lists;  // forward: per-row list positions, up to 16 x max_list
   std::vector<float> pix;  // per-pixel channel planes: nc x 256 (forward sums, backward dL/dpixel)
-  std::vector<float> acc;  // backward per-Gaussian channel accumulators: nc x 16
+  std::vector<float> acc;  // channel accumulators of the generic-channel kernels: 2 x nc x 16
   alignas(64) float T[kTilePixels];
   alignas(64) float Q[kTilePixels];
   alignas(64) float Bk[kTilePixels];
-  alignas(64) float done[kTilePixels];  // 0/1
   alignas(64) float last[kTilePixels];  // list position (exact in float below 2^24), -1 = none
-  alignas(64) float cnt[kTilePixels];
   Scratch(int64_t max_list, int nc)
       : mx(max_list), my(max_list), A(max_list), B(max_list), C(max_list), op(max_list),
-        col(max_list * nc), rlo(max_list), rhi(max_list), pix(static_cast<size_t>(nc) * kTilePixels),
-        acc(static_cast<size_t>(nc) * kTile) {}
+        col(max_list * nc), rlo(max_list), rhi(max_list), row_lists(kTile * max_list), pix(static_cast<size_t>(nc) * kTilePixels),
+        acc(static_cast<size_t>(2 * nc) * kTile) {}
 };
 
 struct TileGeom {
@@ -160,86 +159,121 @@ MGSLAM_INLINE void gather(const TileGeom& t, const Args& a, Scratch& s) {
   }
 }
 
-constexpr int kLivenessEvery = 16;  // Gaussians between checks for rows whose pixels all stopped
+constexpr int kStopCheckEvery = 8;  // Gaussians between checks whether a row group's pixels all stopped
 
+// Rows walked together by the forward pass: two independent transmittance chains keep the
+// AVX-512 units busy (the chain of one row is latency bound); AVX2 has registers for one.
+template <int W>
+constexpr int kRowsPerPass = W == 16 ? 2 : 1;
+
+// Forward, pixel-row outer: a group of rows walks the depth-ordered Gaussians that reach any of
+// its rows, with transmittance, counters and channel sums held in registers. A Gaussian listed
+// for a row it does not reach only yields alpha < 1/255 there (the row extent is conservative),
+// which is skipped, so grouping rows changes nothing but the work.
 template <int NC, int W>
 MGSLAM_INLINE int64_t forward_tile(int tile, const Args& a, Scratch& s) {
   using F = typename Lanes<W>::F;
+  constexpr int R = kRowsPerPass<W>;
+  constexpr int kGroups = kTile / R;
   const int nc = NC > 0 ? NC : a.nc;
   const TileGeom t = tile_geom(tile, a);
   gather<NC>(t, a, s);
-  bool row_live[kTile];
-  int live_rows = 0;
-  for (int r = 0; r < kTile; ++r) {
-    row_live[r] = r < t.rows;
-    live_rows += row_live[r];
-    for (int x = 0; x < kTile; ++x) {
-      const int p = r * kTile + x;
-      s.T[p] = 1.0f;
-      s.done[p] = (r < t.rows && x < t.cols) ? 0.0f : 1.0f;
-      s.last[p] = -1.0f;
-      s.cnt[p] = 0.0f;
-    }
+  // Group lists: for each row group the list positions of the Gaussians reaching it, in depth order.
+  int64_t group_start[kGroups + 1] = {0};
+  for (int64_t j = 0; j < t.count; ++j)
+    for (int q = s.rlo[j] / R; q <= s.rhi[j] / R; ++q) ++group_start[q + 1];
+  for (int q = 0; q < kGroups; ++q) group_start[q + 1] += group_start[q];
+  int32_t* lists = s.row_lists.data();
+  {
+    int64_t cursor[kGroups];
+    std::copy(group_start, group_start + kGroups, cursor);
+    for (int64_t j = 0; j < t.count; ++j)
+      for (int q = s.rlo[j] / R; q <= s.rhi[j] / R; ++q) lists[cursor[q]++] = static_cast<int32_t>(j);
   }
-  std::fill(s.pix.begin(), s.pix.begin() + static_cast<size_t>(nc) * kTilePixels, 0.0f);
   int64_t frags = 0;
   const F zero = F{}, one = splat<F>(1.0f);
-  for (int64_t j = 0; j < t.count && live_rows > 0; ++j) {
-    const float mx = s.mx[j], my = s.my[j], A = s.A[j], B = s.B[j], C = s.C[j], op = s.op[j];
-    const float* col = s.col.data() + j * nc;
-    const F jf = splat<F>(static_cast<float>(j));
-    for (int r = s.rlo[j]; r <= s.rhi[j]; ++r) {
-      if (!row_live[r]) continue;
-      const float dy = my - static_cast<float>(t.y0 + r);
-      const float cdy = 0.5f * C * dy * dy, bdy = B * dy;
-      for (int h = 0; h < kTile; h += W) {
-        const int p = r * kTile + h;
-        const F dx = splat<F>(mx - static_cast<float>(t.x0 + h)) - vload<F>(kLaneIndex);
-        const F power = (-0.5f * A) * dx * dx - cdy - bdy * dx;
-        const F og = op * exp_neg<W>(power);
-        const F alpha = og < kAlphaMax ? og : splat<F>(kAlphaMax);
-        const F T = vload<F>(s.T + p), done = vload<F>(s.done + p);
-        const F ok = alpha < kAlphaMin ? zero : one - done;
-        const F t_next = T * (1.0f - alpha);
-        const F stop = t_next < kTransmittanceMin ? ok : zero;
-        const F use = ok - stop;
-        const F w = use * (alpha * T);
-        // Blends are exact arithmetic on the 0/1 masks: T (1 - use alpha) is t_next when used.
-        vstore(s.T + p, T * (one - use * alpha));
-        vstore(s.done + p, done + stop);
-        const F last = vload<F>(s.last + p);
-        vstore(s.last + p, last + use * (jf - last));
-        vstore(s.cnt + p, vload<F>(s.cnt + p) + use);
-        for (int c = 0; c < nc; ++c) {
-          float* plane = s.pix.data() + c * kTilePixels + p;
-          vstore(plane, vload<F>(plane) + w * col[c]);
+  const F lane = vload<F>(kLaneIndex);
+  const int width = a.k.width;
+  for (int q = 0; q < kGroups && q * R < t.rows; ++q) {
+    for (int h = 0; h < kTile; h += W) {
+      const float px0 = static_cast<float>(t.x0 + h);
+      // T is the live transmittance and drops to 0 once a pixel stops (so later Gaussians add
+      // nothing); T_keep remembers the last non-zero value, the final transmittance of a stopped
+      // pixel. The loop-carried chain per row is one multiply, one compare and one blend.
+      const F inside = lane + static_cast<float>(h) < static_cast<float>(t.cols) ? one : zero;
+      F T[R], T_keep[R], last[R], cnt[R];
+      F sums[R][NC > 0 ? NC : 1];
+      float py[R];
+      for (int i = 0; i < R; ++i) {
+        py[i] = static_cast<float>(t.y0 + q * R + i);
+        T[i] = q * R + i < t.rows ? inside : zero;
+        T_keep[i] = T[i];
+        last[i] = splat<F>(-1.0f);
+        cnt[i] = zero;
+        if constexpr (NC > 0) {
+          for (int c = 0; c < NC; ++c) sums[i][c] = zero;
         }
       }
-      frags += kTile;
-    }
-    if (j % kLivenessEvery == kLivenessEvery - 1) {
-      for (int r = 0; r < t.rows; ++r) {
-        if (!row_live[r]) continue;
-        float all_done = 1.0f;
-        for (int x = 0; x < kTile; ++x) all_done = std::min(all_done, s.done[r * kTile + x]);
-        if (all_done > 0.5f) {
-          row_live[r] = false;
-          --live_rows;
+      if constexpr (NC == 0) std::fill(s.acc.begin(), s.acc.begin() + static_cast<size_t>(R * nc) * W, 0.0f);
+      for (int64_t k = group_start[q]; k < group_start[q + 1]; ++k) {
+        const int32_t j = lists[k];
+        const float A = s.A[j], B = s.B[j], C = s.C[j], op = s.op[j];
+        const float* col = s.col.data() + static_cast<int64_t>(j) * nc;
+        const F dx = splat<F>(s.mx[j] - px0) - lane;
+        const F qx = (-0.5f * A) * dx * dx;
+        const F jf = splat<F>(static_cast<float>(j));
+        for (int i = 0; i < R; ++i) {
+          const float dy = s.my[j] - py[i];
+          const F power = qx - (0.5f * C * dy * dy) - (B * dy) * dx;
+          const F og = op * exp_neg<W>(power);
+          const F alpha = og < kAlphaMax ? og : splat<F>(kAlphaMax);
+          const F a_used = alpha < kAlphaMin ? zero : alpha;
+          const F t_next = T[i] * (1.0f - a_used);  // bitwise T (1 - alpha) where alpha is used
+          const F w = t_next < kTransmittanceMin ? zero : a_used * T[i];
+          T[i] = t_next < kTransmittanceMin ? zero : t_next;
+          T_keep[i] = T[i] > 0.0f ? T[i] : T_keep[i];
+          last[i] = w > 0.0f ? jf : last[i];
+          cnt[i] += w > 0.0f ? one : zero;
+          if constexpr (NC > 0) {
+            for (int c = 0; c < NC; ++c) sums[i][c] += w * col[c];
+          } else {
+            for (int c = 0; c < nc; ++c) {
+              float* acc = s.acc.data() + (i * nc + c) * W;
+              vstore(acc, vload<F>(acc) + w * col[c]);
+            }
+          }
+        }
+        frags += R * W;
+        if ((k - group_start[q]) % kStopCheckEvery == kStopCheckEvery - 1) {
+          F live = T[0];
+          for (int i = 1; i < R; ++i) live += T[i];
+          if (hsum<W>(live) == 0.0f) break;
+        }
+      }
+      for (int i = 0; i < R && q * R + i < t.rows; ++i) {
+        alignas(64) float T_out[W], last_out[W], cnt_out[W], sum_out[W];
+        vstore(T_out, T[i] > 0.0f ? T[i] : T_keep[i]);
+        vstore(last_out, last[i]);
+        vstore(cnt_out, cnt[i]);
+        const int lanes = std::min(W, t.cols - h);
+        const int64_t pix0 = static_cast<int64_t>(t.y0 + q * R + i) * width + (t.x0 + h);
+        for (int x = 0; x < lanes; ++x) {
+          a.transmittance[pix0 + x] = T_out[x];
+          a.n_contrib[pix0 + x] = static_cast<int32_t>(cnt_out[x]);
+          a.last[pix0 + x] = static_cast<int32_t>(last_out[x]);
+        }
+        for (int c = 0; c < nc; ++c) {
+          if constexpr (NC > 0) {
+            vstore(sum_out, sums[i][c]);
+          } else {
+            std::memcpy(sum_out, s.acc.data() + (i * nc + c) * W, sizeof sum_out);
+          }
+          const float bg = a.background[c];
+          for (int x = 0; x < lanes; ++x) a.image[(pix0 + x) * nc + c] = sum_out[x] + T_out[x] * bg;
         }
       }
     }
   }
-  const int width = a.k.width;
-  for (int r = 0; r < t.rows; ++r)
-    for (int x = 0; x < t.cols; ++x) {
-      const int p = r * kTile + x;
-      const int64_t pix = static_cast<int64_t>(t.y0 + r) * width + (t.x0 + x);
-      float* out = a.image + pix * nc;
-      for (int c = 0; c < nc; ++c) out[c] = s.pix[c * kTilePixels + p] + s.T[p] * a.background[c];
-      a.transmittance[pix] = s.T[p];
-      a.n_contrib[pix] = static_cast<int32_t>(s.cnt[p]);
-      a.last[pix] = static_cast<int32_t>(s.last[p]);
-    }
   return frags;
 }
 
