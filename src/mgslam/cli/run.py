@@ -86,19 +86,11 @@ def run(args: argparse.Namespace) -> int:
 def evaluate_and_report(run_root: Path, sequence, config: SlamConfig) -> None:
     """Evaluates the run (ATE, rendering when a map exists), prints the tables, writes report.html."""
     from mgslam.eval.report import write_report
-    from mgslam.eval.run_evaluation import evaluate_run, rendering_table
-    from mgslam.eval.trajectory import format_trajectory_table
+    from mgslam.eval.run_evaluation import evaluate_run, format_run_evaluation
 
     evaluation = evaluate_run(run_root, sequence, every=config.evaluate_every)
-    trajectory = evaluation.get("trajectory_result")
-    if trajectory is not None:
-        print(format_trajectory_table(trajectory))
-    elif evaluation.get("trajectory_note"):
-        print(evaluation["trajectory_note"])
-    if evaluation.get("rendering"):
-        print(rendering_table(evaluation))
-    report = write_report(run_root, evaluation, sequence)
-    print(f"report: {report}")
+    print(format_run_evaluation(evaluation, run_root, sequence))
+    print(f"report: {write_report(run_root, evaluation, sequence)}")
 
 
 class _RunLog:

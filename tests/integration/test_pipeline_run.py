@@ -1,0 +1,88 @@
+"""End-to-end runs of SlamSystem on a small synthetic room: outputs, accuracy, Ctrl-C and --resume."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mgslam.cli import main
+from mgslam.config.mapping import MappingConfig
+from mgslam.config.slam import SlamConfig
+from mgslam.datasets import open_sequence
+from mgslam.eval.trajectory import evaluate_trajectory_files
+from mgslam.io.ply_gaussians import read_gaussian_ply
+from mgslam.io.trajectory import read_tum_trajectory
+from mgslam.pipeline.run_dir import RunDirectory
+from mgslam.pipeline.system import SlamSystem
+
+TINY_MAPPING = MappingConfig(resolution_scale=0.5, iters_per_keyframe=4, refine_iters=6, densify_every=0)
+
+
+def _config(**changes) -> SlamConfig:
+    return dataclasses.replace(SlamConfig(mapping=TINY_MAPPING, checkpoint_every_keyframes=1), **changes)
+
+
+def test_tracking_only_run_writes_outputs_and_tracks_accurately(small_room, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", str(small_room), "--no-map", "--out", str(out), "--no-progress"]) == 0
+    for name in (
+        "config.yaml",
+        "trajectory.txt",
+        "tracking_states.txt",
+        "keyframes.txt",
+        "metrics.json",
+        "report.html",
+        "log.txt",
+    ):
+        assert (out / name).is_file(), name
+    stamps, _ = read_tum_trajectory(out / "trajectory.txt")
+    assert len(stamps) == 40
+    evaluation = evaluate_trajectory_files(small_room / "groundtruth.txt", out / "trajectory.txt")
+    assert evaluation.ate.stats.rmse < 0.02  # metres; the full-resolution presets reach < 1 cm
+    assert "ATE" in capsys.readouterr().out
+
+
+class _InterruptAt:
+    """Wraps a sequence so that reading frame ``index`` raises KeyboardInterrupt (a Ctrl-C)."""
+
+    def __init__(self, sequence, index: int) -> None:
+        self._sequence, self._index = sequence, index
+
+    def __getattr__(self, name):
+        return getattr(self._sequence, name)
+
+    def __len__(self) -> int:
+        return len(self._sequence)
+
+    def __getitem__(self, index: int):
+        if index == self._index:
+            raise KeyboardInterrupt
+        return self._sequence[index]
+
+
+def test_interrupted_run_leaves_outputs_and_resume_matches_full_run(small_room, tmp_path):
+    sequence = open_sequence(small_room)
+    full = RunDirectory(tmp_path / "full")
+    SlamSystem(sequence, _config(), full).run(show_progress=False)
+
+    part = RunDirectory(tmp_path / "part")
+    with pytest.raises(KeyboardInterrupt):
+        SlamSystem(_InterruptAt(sequence, 30), _config(), part).run(show_progress=False)
+    # Readable, consistent partial outputs.
+    stamps, _ = read_tum_trajectory(part.trajectory)
+    assert len(stamps) == 30
+    assert read_gaussian_ply(part.map_ply).means.shape[0] > 0
+    assert part.read_metrics()["run"]["complete"] is False
+
+    summary = SlamSystem(sequence, _config(), part).run(resume=True, show_progress=False)
+    assert summary.resumed_messages > 0
+    np.testing.assert_array_equal(
+        read_tum_trajectory(part.trajectory)[1], read_tum_trajectory(full.trajectory)[1]
+    )
+    full_map, resumed_map = read_gaussian_ply(full.map_ply), read_gaussian_ply(part.map_ply)
+    for field in dataclasses.fields(full_map):
+        np.testing.assert_array_equal(
+            getattr(resumed_map, field.name), getattr(full_map, field.name), err_msg=field.name
+        )
