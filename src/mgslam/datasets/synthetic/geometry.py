@@ -26,6 +26,9 @@ class SceneMesh:
         materials: T int32 material indices.
         rooms: T int32 index of the room whose lights shade the face.
         corner_uvs: T×3×2 float32 texture coordinates of the three corners.
+
+    Every face comes from a quad: triangles 2q = (c0, c1, c2) and 2q+1 = (c0, c2, c3) form quad q,
+    whose corners are vertices 4q..4q+3.
     """
 
     vertices_m: np.ndarray
@@ -41,11 +44,6 @@ class SceneMesh:
         v = self.vertices_m[self.triangles]
         n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
         return n / np.linalg.norm(n, axis=1, keepdims=True)
-
-    @property
-    def face_areas_m2(self) -> np.ndarray:
-        v = self.vertices_m[self.triangles]
-        return 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
 
 
 class MeshBuilder:
