@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "optim/problem.h"
+#include "optim/projection_search.h"
 
 namespace nb = nanobind;
 using namespace mgslam::optim;
@@ -21,6 +22,11 @@ using Arr = nb::ndarray<double, nb::ndim<D>, nb::c_contig, nb::device::cpu>;
 using Flags = nb::ndarray<uint8_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using CFlags = nb::ndarray<const uint8_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using Index = nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+using CInt = nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using Int = nb::ndarray<int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using Desc = nb::ndarray<const uint8_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+using CFloat2 = nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+using CFloat1 = nb::ndarray<const float, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 
 void require(bool ok, const char* what) {
   if (!ok) throw nb::value_error(what);
@@ -246,4 +252,34 @@ void bind_optim(nb::module_& m) {
       nb::arg("j_pose"), nb::arg("j_landmark"),
       "One residual block with its analytic Jacobians (tests): row r of j_landmark is with respect to "
       "x0 for points and line row 0, x1 for line row 1.");
+
+  m.def(
+      "search_by_projection",
+      [](CArr<2> cam_from_world, double fx, double fy, double cx, double cy, int width, int height,
+         CArr<2> points_in_world, Desc landmark_desc, CInt landmark_octave, CFloat2 keypoints_px, CInt keypoint_octave,
+         Desc keypoint_desc, CFloat1 scale_factors, double radius_px, int octave_window, int max_hamming,
+         double ratio, Int match, Int distance) {
+        const int64_t n = points_in_world.shape(0), k = keypoints_px.shape(0);
+        require(cam_from_world.shape(0) == 4 && cam_from_world.shape(1) == 4, "search_by_projection: pose must be 4x4");
+        require(points_in_world.shape(1) == 3 && landmark_desc.shape(0) == n && landmark_desc.shape(1) == 32 &&
+                    landmark_octave.shape(0) == n && match.shape(0) == n && distance.shape(0) == n,
+                "search_by_projection: landmarks N x 3, descriptors N x 32, octaves N, outputs N");
+        require(keypoints_px.shape(1) == 2 && keypoint_octave.shape(0) == k && keypoint_desc.shape(0) == k &&
+                    keypoint_desc.shape(1) == 32,
+                "search_by_projection: keypoints K x 2, octaves K, descriptors K x 32");
+        require(width > 0 && height > 0, "search_by_projection: image size must be positive");
+        const ProjectionSearchParams p{fx, fy, cx, cy, width, height, radius_px, octave_window, max_hamming, ratio};
+        nb::gil_scoped_release release;
+        return search_by_projection(p, cam_from_world.data(), n, points_in_world.data(), landmark_desc.data(),
+                                    landmark_octave.data(), k, keypoints_px.data(), keypoint_octave.data(),
+                                    keypoint_desc.data(), static_cast<int>(scale_factors.shape(0)),
+                                    scale_factors.data(), match.data(), distance.data());
+      },
+      nb::arg("cam_from_world"), nb::arg("fx"), nb::arg("fy"), nb::arg("cx"), nb::arg("cy"), nb::arg("width"),
+      nb::arg("height"), nb::arg("points_in_world"), nb::arg("landmark_desc"), nb::arg("landmark_octave"),
+      nb::arg("keypoints_px"), nb::arg("keypoint_octave"), nb::arg("keypoint_desc"), nb::arg("scale_factors"),
+      nb::arg("radius_px"), nb::arg("octave_window"), nb::arg("max_hamming"), nb::arg("ratio"), nb::arg("match"),
+      nb::arg("distance"),
+      "Projection-guided ORB search (see mgslam.ops.optim.search_by_projection); writes match / distance per "
+      "landmark, returns the match count.");
 }

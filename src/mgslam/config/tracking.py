@@ -32,7 +32,7 @@ class TrackingConfig:
     use_line_backprojection: bool = doc_field(True, "use the 3D line back-projection error e_3D + beta e_P")
     line_beta: float = doc_field(0.05, "beta: weight of the endpoint distance e_P in the 3D line error")
     line_sigma_3d_floor_m: float = doc_field(
-        0.01, "lower bound of the 3D line error's sigma at 1 m depth (grows with depth squared)"
+        0.003, "lower bound of the 3D line error's sigma at 1 m depth (grows with depth squared)"
     )
     stereo_baseline_m: float = doc_field(
         0.08, "virtual stereo baseline of the RGB-D stereo coordinate u_r = u - fx b / z (ORB-SLAM2: bf / fx)"

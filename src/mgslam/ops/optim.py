@@ -308,6 +308,139 @@ def linearize_block(
     return residual[:d], j_pose[:d], j_lm[:d], out
 
 
+def search_by_projection(
+    cam_from_world: np.ndarray,
+    intrinsics: tuple[float, float, float, float],
+    image_size: tuple[int, int],
+    points_in_world: np.ndarray,
+    landmark_descriptors: np.ndarray,
+    keypoints_px: np.ndarray,
+    keypoint_descriptors: np.ndarray,
+    radius_px: float,
+    *,
+    landmark_octave: np.ndarray | None = None,
+    keypoint_octave: np.ndarray | None = None,
+    scale_factors: np.ndarray | None = None,
+    octave_window: int = 1,
+    max_hamming: int = 100,
+    ratio: float = 0.8,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Matches 3D landmarks to the keypoints near their projections (native, grid + popcount).
+
+    Args:
+        cam_from_world: 4×4 predicted pose; intrinsics ``(fx, fy, cx, cy)``; image_size ``(w, h)``.
+        points_in_world: N×3; landmark_descriptors: N×32 uint8.
+        keypoints_px: K×2 level-0 pixels; keypoint_descriptors: K×32 uint8.
+        radius_px: search radius, times ``scale_factors[landmark_octave]`` when octaves are given.
+        landmark_octave: N predicted octaves (-1 = any); keypoint_octave: K; a candidate's octave
+            must lie within ``octave_window`` of the landmark's.
+        max_hamming, ratio: accept the best distance if ``<= max_hamming`` and ``< ratio`` times
+            the second best near the same projection.
+
+    Returns:
+        ``(landmark_index, keypoint_index, distance)`` K' int32 arrays, each keypoint at most once
+        (the smallest distance wins).
+    """
+    pts = _f64(points_in_world, (3,), "points_in_world")
+    n = pts.shape[0]
+    kp = np.ascontiguousarray(keypoints_px, dtype=np.float32).reshape(-1, 2)
+    k = kp.shape[0]
+    l_oct = (
+        np.full(n, -1, np.int32)
+        if landmark_octave is None
+        else np.ascontiguousarray(landmark_octave, np.int32)
+    )
+    k_oct = (
+        np.zeros(k, np.int32) if keypoint_octave is None else np.ascontiguousarray(keypoint_octave, np.int32)
+    )
+    scales = (
+        np.ones(1, np.float32) if scale_factors is None else np.ascontiguousarray(scale_factors, np.float32)
+    )
+    match = np.empty(n, np.int32)
+    distance = np.empty(n, np.int32)
+    fx, fy, cx, cy = (float(v) for v in intrinsics)
+    core().search_by_projection(
+        np.ascontiguousarray(cam_from_world, dtype=np.float64),
+        fx,
+        fy,
+        cx,
+        cy,
+        int(image_size[0]),
+        int(image_size[1]),
+        pts,
+        np.ascontiguousarray(landmark_descriptors, np.uint8),
+        l_oct,
+        kp,
+        k_oct,
+        np.ascontiguousarray(keypoint_descriptors, np.uint8),
+        scales,
+        float(radius_px),
+        int(octave_window),
+        int(max_hamming),
+        float(ratio),
+        match,
+        distance,
+    )
+    hit = np.flatnonzero(match >= 0).astype(np.int32)
+    return hit, match[hit], distance[hit]
+
+
+def search_by_projection_reference(
+    cam_from_world,
+    intrinsics,
+    image_size,
+    points_in_world,
+    landmark_descriptors,
+    keypoints_px,
+    keypoint_descriptors,
+    radius_px,
+    *,
+    landmark_octave=None,
+    keypoint_octave=None,
+    scale_factors=None,
+    octave_window=1,
+    max_hamming=100,
+    ratio=0.8,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Brute-force numpy twin of :func:`search_by_projection` (tests only)."""
+    fx, fy, cx, cy = intrinsics
+    w, h = image_size
+    x = np.asarray(points_in_world, np.float64) @ cam_from_world[:3, :3].T + cam_from_world[:3, 3]
+    kp = np.asarray(keypoints_px, np.float32).astype(np.float64)
+    bits = np.unpackbits(np.asarray(landmark_descriptors, np.uint8), axis=1).astype(np.int32)
+    kbits = np.unpackbits(np.asarray(keypoint_descriptors, np.uint8), axis=1).astype(np.int32)
+    dist = (bits[:, None, :] != kbits[None, :, :]).sum(axis=2)
+    best = {}
+    for j in range(len(x)):
+        if x[j, 2] <= 0:
+            continue
+        u, v = fx * x[j, 0] / x[j, 2] + cx, fy * x[j, 1] / x[j, 2] + cy
+        if not (0 <= u <= w - 1 and 0 <= v <= h - 1):
+            continue
+        r = radius_px
+        oct_j = -1 if landmark_octave is None else int(landmark_octave[j])
+        if oct_j >= 0 and scale_factors is not None:
+            r *= float(np.float32(scale_factors[min(oct_j, len(scale_factors) - 1)]))
+        near = ((kp[:, 0] - u) ** 2 + (kp[:, 1] - v) ** 2) <= r * r
+        if oct_j >= 0 and keypoint_octave is not None:
+            near &= np.abs(np.asarray(keypoint_octave) - oct_j) <= octave_window
+        cand = np.flatnonzero(near)
+        if len(cand) == 0:
+            continue
+        d = dist[j, cand]
+        order = np.argsort(d, kind="stable")
+        b = int(d[order[0]])
+        second = int(d[order[1]]) if len(cand) > 1 else None
+        if b > max_hamming or (second is not None and not b < ratio * second):
+            continue
+        i = int(cand[order[0]])
+        if i not in best or b < best[i][1] or (b == best[i][1] and j < best[i][0]):
+            best[i] = (j, b)
+    rows = sorted((j, i, d) for i, (j, d) in best.items())
+    out = np.array(rows, np.int32).reshape(-1, 3)
+    return out[:, 0], out[:, 1], out[:, 2]
+
+
 # ---- helpers shared by callers -------------------------------------------------------------------
 
 

@@ -9,7 +9,6 @@ a black image are marked lost without being tracked; tracking resumes on the nex
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -22,14 +21,15 @@ from mgslam.errors import ConfigError
 from mgslam.features import (
     Extractor,
     FrameFeatures,
+    Matches,
+    PointFeatures,
     match_lines,
     match_points,
     search_lines_by_projection,
-    search_points_by_projection,
 )
-from mgslam.features.matching import project_points
+from mgslam.features.matching import project_points, rotation_consistent
 from mgslam.geometry import exp_se3, invert, log_se3, transform_points
-from mgslam.ops.optim import optimize_pose
+from mgslam.ops.optim import optimize_pose, search_by_projection
 from mgslam.tracking.local_mapping import LocalMapper
 from mgslam.tracking.map import LINE, POINT, Keyframe, Map
 from mgslam.tracking.observations import (
@@ -122,9 +122,6 @@ class Tracker:
         self.timer = StageTimer()
         self._extractor = Extractor(self.config.features)
         self._settings = solver_settings(camera, self.config)
-        self._projection_matching = dataclasses.replace(
-            self.config.features.matching, point_max_hamming=self.config.projection_max_hamming
-        )
         self._mapper = LocalMapper(
             self.map, camera, self.config, solver_settings(camera, self.config, bundle_adjustment=True)
         )
@@ -535,18 +532,15 @@ class Tracker:
         query = np.concatenate([sel, vo])
         pf = cur.features.points
         for radius in (c.motion_radius_px, 2 * c.motion_radius_px):
-            m = search_points_by_projection(
+            m = self._search_points(
                 pf,
                 np.concatenate([geometry, vo_in_world]),
                 lp.descriptors[query],
                 predicted,
-                self.camera,
                 radius,
-                landmark_octave=lp.octave[query],
-                octave_window=1,
-                scale_factors=cur.features.point_scale_factors,
+                lp.octave[query],
+                cur.features.point_scale_factors,
                 landmark_angle_deg=lp.angle_deg[query],
-                config=self._projection_matching,
             )
             if int((m.index_a < len(sel)).sum()) >= c.min_motion_matches:
                 break
@@ -569,6 +563,44 @@ class Tracker:
         cur.line_lm[lm_matches.index_b] = llms[lm_matches.index_a]
         n_p, n_l = self._optimise(cur, predicted)
         return n_p + n_l >= c.min_pose_inliers
+
+    def _search_points(
+        self,
+        points: PointFeatures,
+        points_in_world: np.ndarray,
+        descriptors: np.ndarray,
+        cam_from_world: np.ndarray,
+        radius_px: float,
+        landmark_octave: np.ndarray,
+        scale_factors: np.ndarray,
+        landmark_angle_deg: np.ndarray | None = None,
+    ) -> Matches:
+        """Native projection search (``index_a`` landmark, ``index_b`` keypoint), optionally with
+        the rotation-histogram check of frame-to-frame matching."""
+        cam = self.camera
+        lm, kp, dist = search_by_projection(
+            cam_from_world,
+            (cam.fx, cam.fy, cam.cx, cam.cy),
+            (cam.width, cam.height),
+            points_in_world,
+            descriptors,
+            points.keypoints_px,
+            points.descriptors,
+            radius_px,
+            landmark_octave=landmark_octave,
+            keypoint_octave=points.octave,
+            scale_factors=scale_factors,
+            octave_window=1,
+            max_hamming=self.config.projection_max_hamming,
+            ratio=self.config.features.matching.point_ratio,
+        )
+        matches = Matches(lm, kp, dist)
+        if landmark_angle_deg is not None and len(matches):
+            keep = rotation_consistent(
+                landmark_angle_deg[lm], points.angle_deg[kp], self.config.features.matching.rotation_bins
+            )
+            matches = matches.subset(keep)
+        return matches
 
     def _vo_candidates(self, last: _Current) -> np.ndarray:
         """Up to ``config.vo_points`` unmapped keypoints of the last frame with depth, closest first."""
@@ -718,17 +750,14 @@ class Tracker:
             np.log(np.maximum(max_d[vis], 1e-9) / np.maximum(dist[vis], 1e-9)) / np.log(scale_factors[1])
         )
         octave = np.clip(octave, 0, len(scale_factors) - 1).astype(np.int32)
-        m = search_points_by_projection(
+        m = self._search_points(
             cur.features.points,
             geometry[vis],
             desc[vis],
             cur.cam_from_world,
-            self.camera,
             radius_px,
-            landmark_octave=octave,
-            octave_window=1,
-            scale_factors=cur.features.point_scale_factors,
-            config=self._projection_matching,
+            octave,
+            cur.features.point_scale_factors,
         )
         free = cur.point_lm[m.index_b] < 0
         cur.point_lm[m.index_b[free]] = lms[vis[m.index_a[free]]]

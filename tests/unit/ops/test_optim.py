@@ -326,3 +326,63 @@ def test_local_ba_threads_agree(rng):
     )
     np.testing.assert_allclose(one[0], two[0], atol=1e-9)
     np.testing.assert_allclose(one[1], two[1], atol=1e-8)
+
+
+# ---- projection search ------------------------------------------------------------------------------
+
+
+def _search_problem(rng, n=300, n_distractors=400):
+    pose = _pose(rng)
+    pts = _points_in_view(rng, pose, n)
+    uv, _ = _project(pose, pts)
+    desc = rng.integers(0, 256, (n, 32), dtype=np.uint8)
+    # Keypoints: the true projections (+0.5 px noise, descriptors with a few flipped bits), then
+    # distractors with random descriptors.
+    noisy = desc.copy()
+    flips = rng.integers(0, 256, (n, 3))
+    for j in range(n):
+        for b in flips[j]:
+            noisy[j, b // 8] ^= np.uint8(1 << (b % 8))
+    kp = np.concatenate(
+        [uv + rng.normal(0, 0.5, (n, 2)), rng.uniform([0, 0], [639, 479], (n_distractors, 2))]
+    )
+    kdesc = np.concatenate([noisy, rng.integers(0, 256, (n_distractors, 32), dtype=np.uint8)])
+    perm = rng.permutation(len(kp))
+    octave = rng.integers(0, 3, n).astype(np.int32)
+    k_oct = np.concatenate([octave, rng.integers(0, 8, n_distractors)]).astype(np.int32)
+    return (
+        pose,
+        pts,
+        desc,
+        octave,
+        kp[perm].astype(np.float32),
+        kdesc[perm],
+        k_oct[perm],
+        np.argsort(perm)[:n],
+    )
+
+
+def test_projection_search_matches_twin_and_truth(rng):
+    pose, pts, desc, octave, kp, kdesc, k_oct, truth = _search_problem(rng)
+    intr = (SETTINGS.fx, SETTINGS.fy, SETTINGS.cx, SETTINGS.cy)
+    scales = (1.2 ** np.arange(8)).astype(np.float32)
+    kwargs = dict(landmark_octave=octave, keypoint_octave=k_oct, scale_factors=scales, max_hamming=60)
+    native = optim.search_by_projection(pose, intr, (640, 480), pts, desc, kp, kdesc, 4.0, **kwargs)
+    twin = optim.search_by_projection_reference(pose, intr, (640, 480), pts, desc, kp, kdesc, 4.0, **kwargs)
+    for a, b in zip(native, twin, strict=True):
+        np.testing.assert_array_equal(a, b)
+    lm, key, dist = native
+    assert len(lm) > 0.95 * len(pts)
+    np.testing.assert_array_equal(key, truth[lm])
+    assert (dist <= 6).all()
+    assert len(np.unique(key)) == len(key)
+
+
+def test_projection_search_respects_radius_and_pose(rng):
+    pose, pts, desc, _, kp, kdesc, _, _ = _search_problem(rng, n=100, n_distractors=0)
+    intr = (SETTINGS.fx, SETTINGS.fy, SETTINGS.cx, SETTINGS.cy)
+    moved = exp_se3(np.array([0.0, 0.0, 0.0, 0.0, 0.05, 0.0])) @ pose  # ~26 px shift
+    assert len(optim.search_by_projection(moved, intr, (640, 480), pts, desc, kp, kdesc, 4.0)[0]) < 5
+    assert len(optim.search_by_projection(moved, intr, (640, 480), pts, desc, kp, kdesc, 40.0)[0]) > 80
+    empty = optim.search_by_projection(pose, intr, (640, 480), pts[:0], desc[:0], kp, kdesc, 4.0)
+    assert all(len(a) == 0 for a in empty)

@@ -53,8 +53,10 @@ def test_line_rows():
     np.testing.assert_allclose(obs.line_2d[0], [0.0, 1.0, 0.0], atol=1e-12)  # the line y = 0
     np.testing.assert_allclose(obs.line_info_2d, [1.0, 0.25])
     assert np.isnan(obs.line_3d[1]).all() and obs.line_info_3d[1] == 0
-    # sigma = max(mean endpoint sigma, floor * z^2) = max(0.002, 0.01 * 4).
-    np.testing.assert_allclose(obs.line_info_3d[0], 1 / 0.04**2)
+    # sigma = max(mean endpoint sigma, floor * z^2) = max(0.002, 0.003 * 4).
+    np.testing.assert_allclose(obs.line_info_3d[0], 1 / 0.012**2)
+    coarse = frame_observations(_features(), CAMERA, dataclasses.replace(config, line_sigma_3d_floor_m=1e-4))
+    np.testing.assert_allclose(coarse.line_info_3d[0], 1 / 0.002**2)
     off = frame_observations(
         _features(),
         CAMERA,
