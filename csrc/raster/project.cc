@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "raster/raster.h"
+#include "raster/simd.h"
 
 namespace mgslam::raster {
 namespace {
@@ -100,18 +101,128 @@ bool project_one(const float* mean, const float* log_scale, const float* quat, c
   return g.det > 0.0f;
 }
 
-// The tile rectangle of a radius square is non-empty (the rule of tile_rects in raster_reference.py).
-bool touches_a_tile(float u, float v, float radius, const Intrinsics& k) {
+constexpr int64_t kChunk = 1024;  // Gaussians per pose-gradient partial sum (fixed: determinism)
+
+}  // namespace
+
+namespace {
+
+// Forward projection of W Gaussians at once, the arithmetic of project_one in lane vectors: AoS
+// inputs are transposed into lanes, projected, and the outputs transposed back.
+template <int W>
+MGSLAM_INLINE void project_block(int64_t i0, int count, const float* means, const float* log_scales,
+                                 const float* quats_xyzw, const View& v, const Intrinsics& k,
+                                 const Limits& lim, float near_m, float* means2d, float* conics,
+                                 float* depths, int32_t* radii) {
+  using F = typename Lanes<W>::F;
+  using I = typename Lanes<W>::I;
+  alignas(64) float in[10][W];
+  for (int i = 0; i < W; ++i) {
+    const int64_t g = i0 + std::min(i, count - 1);  // the tail repeats the last Gaussian
+    for (int c = 0; c < 3; ++c) {
+      in[c][i] = means[3 * g + c];
+      in[3 + c][i] = log_scales[3 * g + c];
+    }
+    for (int c = 0; c < 4; ++c) in[6 + c][i] = quats_xyzw[4 * g + c];
+  }
+  const F zero = F{}, one = splat<F>(1.0f);
+  const F mx = vload<F>(in[0]), my = vload<F>(in[1]), mz = vload<F>(in[2]);
+  F p[3];
+  for (int r = 0; r < 3; ++r) p[r] = v.R[r][0] * mx + v.R[r][1] * my + v.R[r][2] * mz + v.t[r];
+  // 1 where z >= near_m, from the sign bit (a compare-made mask here would be merged with the det
+  // one below into scalar code); NaN depths fail the finiteness test at the end.
+  const F in_front = (F)(~((I)(p[2] - near_m) >> 31) & (I)one);
+  const F z = p[2] < near_m ? one : p[2];
+  F ux = p[0] / z, uy = p[1] / z;
+  ux = ux < -lim.x_neg ? splat<F>(-lim.x_neg) : ux;
+  ux = ux > lim.x_pos ? splat<F>(lim.x_pos) : ux;
+  uy = uy < -lim.y_neg ? splat<F>(-lim.y_neg) : uy;
+  uy = uy > lim.y_pos ? splat<F>(lim.y_pos) : uy;
+  const F j00 = k.fx / z, j02 = -k.fx * ux / z, j11 = k.fy / z, j12 = -k.fy * uy / z;
+  F JW[2][3];
+  for (int c = 0; c < 3; ++c) {
+    JW[0][c] = j00 * v.R[0][c] + j02 * v.R[2][c];
+    JW[1][c] = j11 * v.R[1][c] + j12 * v.R[2][c];
+  }
+  const F q0 = vload<F>(in[6]), q1 = vload<F>(in[7]), q2 = vload<F>(in[8]), q3 = vload<F>(in[9]);
+  const F inv_norm = one / vsqrt<W>(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3);
+  const F x = q0 * inv_norm, y = q1 * inv_norm, w_ = q3 * inv_norm, zq = q2 * inv_norm;
+  const F Rg[3][3] = {
+      {1.0f - 2.0f * (y * y + zq * zq), 2.0f * (x * y - w_ * zq), 2.0f * (x * zq + w_ * y)},
+      {2.0f * (x * y + w_ * zq), 1.0f - 2.0f * (x * x + zq * zq), 2.0f * (y * zq - w_ * x)},
+      {2.0f * (x * zq - w_ * y), 2.0f * (y * zq + w_ * x), 1.0f - 2.0f * (x * x + y * y)}};
+  F s[3];
+  for (int c = 0; c < 3; ++c) s[c] = vexp<W, true>(vload<F>(in[3 + c]));
+  F T[2][3];
+  for (int r = 0; r < 2; ++r)
+    for (int c = 0; c < 3; ++c)
+      T[r][c] = (JW[r][0] * Rg[0][c] + JW[r][1] * Rg[1][c] + JW[r][2] * Rg[2][c]) * s[c];
+  const F a = T[0][0] * T[0][0] + T[0][1] * T[0][1] + T[0][2] * T[0][2] + kEps2d;
+  const F b = T[0][0] * T[1][0] + T[0][1] * T[1][1] + T[0][2] * T[1][2];
+  const F c = T[1][0] * T[1][0] + T[1][1] * T[1][1] + T[1][2] * T[1][2] + kEps2d;
+  const F det = a * c - b * b;
+  const F ok = det > 0.0f ? in_front : zero;
+  const F det_s = ok > 0.5f ? det : one;
+  const F mid = 0.5f * (a + c);
+  const F disc = mid * mid - det;
+  const F lambda = mid + vsqrt<W>(disc > 0.1f ? disc : splat<F>(0.1f));
+  F radius_f = 3.0f * vsqrt<W>(lambda);
+  radius_f = radius_f < 4e6f ? radius_f : splat<F>(4e6f);  // within the rounding trick's range
+  const F rn = vfloor<W>(-radius_f);
+  const F radius = -rn;  // ceil
+  const F u = k.fx * p[0] / z + k.cx, vv = k.fy * p[1] / z + k.cy;
+  // The tile rectangle of the radius square is non-empty (tile_rects in raster_reference.py);
+  // clamping before the floor keeps far-off values in the range of the rounding trick.
   const float nx = static_cast<float>(tiles_x(k)), ny = static_cast<float>(tiles_y(k));
   const float inv = 1.0f / kTile;
-  const float x0 = std::clamp(std::floor((u - radius) * inv), 0.0f, nx);
-  const float x1 = std::clamp(std::floor((u + radius) * inv) + 1.0f, 0.0f, nx);
-  const float y0 = std::clamp(std::floor((v - radius) * inv), 0.0f, ny);
-  const float y1 = std::clamp(std::floor((v + radius) * inv) + 1.0f, 0.0f, ny);
-  return x1 > x0 && y1 > y0;
+  auto clamp = [](F x_, float lo, float hi) {
+    x_ = x_ > lo ? x_ : splat<F>(lo);
+    return x_ < hi ? x_ : splat<F>(hi);
+  };
+  const F x0 = clamp(vfloor<W>(clamp((u - radius) * inv, -1.0f, nx + 1.0f)), 0.0f, nx);
+  const F x1 = clamp(vfloor<W>(clamp((u + radius) * inv, -1.0f, nx + 1.0f)) + 1.0f, 0.0f, nx);
+  const F y0 = clamp(vfloor<W>(clamp((vv - radius) * inv, -1.0f, ny + 1.0f)), 0.0f, ny);
+  const F y1 = clamp(vfloor<W>(clamp((vv + radius) * inv, -1.0f, ny + 1.0f)) + 1.0f, 0.0f, ny);
+  // One compare per mask: GCC scalarises products of compare-made masks.
+  const F touches = (x1 - x0) * (y1 - y0) > 0.5f ? ok : zero;
+  const F finite = touches * ((u - u) + (vv - vv) + 1.0f);  // NaN where u or v is not finite
+  const I rad_i = __builtin_convertvector(finite > 0.5f ? radius : zero, I);
+  alignas(64) float out[7][W];
+  vstore(out[0], finite > 0.5f ? u : zero);
+  vstore(out[1], finite > 0.5f ? vv : zero);
+  vstore(out[2], finite > 0.5f ? c / det_s : zero);
+  vstore(out[3], finite > 0.5f ? -b / det_s : zero);
+  vstore(out[4], finite > 0.5f ? a / det_s : zero);
+  vstore(out[5], finite > 0.5f ? p[2] : zero);
+  alignas(64) int32_t rad_out[W];
+  std::memcpy(rad_out, &rad_i, sizeof rad_out);
+  for (int i = 0; i < count; ++i) {
+    const int64_t g = i0 + i;
+    means2d[2 * g] = out[0][i];
+    means2d[2 * g + 1] = out[1][i];
+    conics[3 * g] = out[2][i];
+    conics[3 * g + 1] = out[3][i];
+    conics[3 * g + 2] = out[4][i];
+    depths[g] = out[5][i];
+    radii[g] = rad_out[i];
+  }
 }
 
-constexpr int64_t kChunk = 1024;  // Gaussians per pose-gradient partial sum (fixed: determinism)
+// The parallel loop sits lexically inside each ISA-specific function (see rasterize.cc).
+#define MGSLAM_DEFINE_PROJECT(NAME, W, ATTR)                                                            \
+  ATTR void NAME(int64_t n, const float* means, const float* log_scales, const float* quats, const View& v, \
+                 const Intrinsics& k, const Limits& lim, float near_m, float* means2d, float* conics,        \
+                 float* depths, int32_t* radii) {                                                         \
+    const int64_t n_blocks = (n + W - 1) / W;                                                             \
+    _Pragma("omp parallel for schedule(static)") for (int64_t blk = 0; blk < n_blocks; ++blk)             \
+      project_block<W>(blk * W, static_cast<int>(std::min<int64_t>(W, n - blk * W)), means, log_scales,   \
+                       quats, v, k, lim, near_m, means2d, conics, depths, radii);                         \
+  }
+
+MGSLAM_DEFINE_PROJECT(project_avx2, 8, )
+#if defined(__x86_64__)
+MGSLAM_DEFINE_PROJECT(project_avx512, 16, MGSLAM_TARGET_AVX512)
+#endif
 
 }  // namespace
 
@@ -120,34 +231,11 @@ void project_forward(int64_t n, const float* means, const float* log_scales, con
                      float* conics, float* depths, int32_t* radii) {
   const View v = load_view(cam_from_world);
   const Limits lim = limits(k);
-#pragma omp parallel for schedule(static)
-  for (int64_t i = 0; i < n; ++i) {
-    Projected g;
-    bool visible = project_one(means + 3 * i, log_scales + 3 * i, quats_xyzw + 4 * i, v, k, lim, near_m, g);
-    float u = 0.0f, w = 0.0f, radius = 0.0f;
-    if (visible) {
-      const float mid = 0.5f * (g.a + g.c);
-      const float lambda = mid + std::sqrt(std::max(0.1f, mid * mid - g.det));
-      radius = std::ceil(kSigmaExtent * std::sqrt(lambda));
-      u = k.fx * g.p[0] / g.p[2] + k.cx;
-      w = k.fy * g.p[1] / g.p[2] + k.cy;
-      visible = std::isfinite(u) && std::isfinite(w) && touches_a_tile(u, w, radius, k);
-    }
-    if (!visible) {
-      means2d[2 * i] = means2d[2 * i + 1] = 0.0f;
-      conics[3 * i] = conics[3 * i + 1] = conics[3 * i + 2] = 0.0f;
-      depths[i] = 0.0f;
-      radii[i] = 0;
-      continue;
-    }
-    means2d[2 * i] = u;
-    means2d[2 * i + 1] = w;
-    conics[3 * i] = g.c / g.det;
-    conics[3 * i + 1] = -g.b / g.det;
-    conics[3 * i + 2] = g.a / g.det;
-    depths[i] = g.p[2];
-    radii[i] = static_cast<int32_t>(radius);
-  }
+#if defined(__x86_64__)
+  if (use_avx512())
+    return project_avx512(n, means, log_scales, quats_xyzw, v, k, lim, near_m, means2d, conics, depths, radii);
+#endif
+  project_avx2(n, means, log_scales, quats_xyzw, v, k, lim, near_m, means2d, conics, depths, radii);
 }
 
 void project_backward(int64_t n, const float* means, const float* log_scales, const float* quats_xyzw,
@@ -170,7 +258,7 @@ void project_backward(int64_t n, const float* means, const float* log_scales, co
       if (radii[i] <= 0) continue;
       Projected g;
       const float* mean = means + 3 * i;
-      project_one(mean, log_scales + 3 * i, quats_xyzw + 4 * i, v, k, lim, 0.0f, g);
+      if (!project_one(mean, log_scales + 3 * i, quats_xyzw + 4 * i, v, k, lim, 0.0f, g)) continue;
       const float x = g.p[0], y = g.p[1], z = g.p[2];
       const float iz = 1.0f / z, iz2 = iz * iz;
       // conic (A, B, C) = (c, -b, a) / det  ->  dL/d(a, b, c) = -Q Gq Q with Gq = [[gA, gB/2], [gB/2, gC]].

@@ -14,76 +14,12 @@
 #include <vector>
 
 #include "raster/raster.h"
-
-#define MGSLAM_INLINE inline __attribute__((always_inline))
-
-// The vector helpers are always inlined, so the ABI of passing wide vectors never applies.
-#pragma GCC diagnostic ignored "-Wpsabi"
+#include "raster/simd.h"
 
 namespace mgslam::raster {
 namespace {
 
-// Lane vectors of W floats (GCC vector extensions): W = 16 is one AVX-512 register, W = 8 one AVX2
-// register; a 16-pixel tile row is 16 / W vectors. Masks are 0/1 floats made by `cond ? one : zero`
-// right at the comparison and combined by exact arithmetic (m x + (1 - m) y forms that round
-// like the select); GCC lowers other vector selects and integer-valued compares to scalar code.
-template <int W>
-struct Lanes {
-  typedef float F __attribute__((vector_size(W * sizeof(float))));
-  typedef int32_t I __attribute__((vector_size(W * sizeof(int32_t))));
-};
-
-template <typename F>
-MGSLAM_INLINE F vload(const float* p) {
-  F v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-template <typename F>
-MGSLAM_INLINE void vstore(float* p, const F& v) {
-  std::memcpy(p, &v, sizeof v);
-}
-template <typename F>
-MGSLAM_INLINE F splat(float x) {
-  return F{} + x;
-}
-// Sum of the lanes by halving (a fixed tree: the same order on every call).
-template <int W>
-MGSLAM_INLINE float hsum(typename Lanes<W>::F v) {
-  if constexpr (W == 4) {
-    return (v[0] + v[2]) + (v[1] + v[3]);
-  } else {
-    using H = typename Lanes<W / 2>::F;
-    H lo, hi;
-    std::memcpy(&lo, &v, sizeof lo);
-    std::memcpy(&hi, reinterpret_cast<const char*>(&v) + sizeof lo, sizeof hi);
-    return hsum<W / 2>(lo + hi);
-  }
-}
-
 alignas(64) constexpr float kLaneIndex[kTile] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15};
-
-// exp(x) for x <= 0 (Cephes expf: range reduction by ln 2, degree-5 polynomial, ~1 ulp). n = round(x
-// / ln 2) uses the 1.5 * 2^23 rounding trick. Inputs below -87 return ~1e-38 (alpha is skipped).
-template <int W>
-MGSLAM_INLINE typename Lanes<W>::F exp_neg(typename Lanes<W>::F x) {
-  using F = typename Lanes<W>::F;
-  using I = typename Lanes<W>::I;
-  const F round = splat<F>(12582912.0f);
-  x = x > -87.0f ? x : splat<F>(-87.0f);
-  const F fn = (x * 1.44269504088896341f + round) - round;
-  F r = x - fn * 0.693359375f;
-  r = r - fn * -2.12194440e-4f;
-  F p = splat<F>(1.9875691500e-4f);
-  p = p * r + 1.3981999507e-3f;
-  p = p * r + 8.3334519073e-3f;
-  p = p * r + 4.1665795894e-2f;
-  p = p * r + 1.6666665459e-1f;
-  p = p * r + 5.0000001201e-1f;
-  const F y = p * r * r + r + 1.0f;
-  const I bits = (__builtin_convertvector(fn, I) + 127) << 23;
-  return y * (F)bits;
-}
 
 struct Args {
   const float* means2d;
@@ -225,7 +161,7 @@ MGSLAM_INLINE int64_t forward_tile(int tile, const Args& a, Scratch& s) {
         for (int i = 0; i < R; ++i) {
           const float dy = s.my[j] - py[i];
           const F power = qx - (0.5f * C * dy * dy) - (B * dy) * dx;
-          const F og = op * exp_neg<W>(power);
+          const F og = op * vexp<W>(power);
           const F alpha = og < kAlphaMax ? og : splat<F>(kAlphaMax);
           const F a_used = alpha < kAlphaMin ? zero : alpha;
           const F t_next = T[i] * (1.0f - a_used);  // bitwise T (1 - alpha) where alpha is used
@@ -337,7 +273,7 @@ MGSLAM_INLINE int64_t backward_tile(int tile, const Args& a, Scratch& s) {
         for (int c = 0; c < nc; ++c) gc += vload<F>(s.pix.data() + c * kTilePixels + p) * col[c];
         const F dx = splat<F>(mx - static_cast<float>(t.x0 + h)) - vload<F>(kLaneIndex);
         const F power = (-0.5f * A) * dx * dx - cdy - bdy * dx;
-        const F G = exp_neg<W>(power);
+        const F G = vexp<W>(power);
         const F og = op * G;
         const F alpha = og < kAlphaMax ? og : splat<F>(kAlphaMax);
         // j <= last as a 0/1 float from the sign bit of last - j + 0.5 (integers in float): a second
@@ -423,10 +359,18 @@ MGSLAM_INLINE int64_t tile_dispatch(int tile, const Args& a, Scratch& s) {
 
 MGSLAM_DEFINE_TILE_LOOP(tile_loop_avx2, 8, )
 #if defined(__x86_64__)
-MGSLAM_DEFINE_TILE_LOOP(tile_loop_avx512, 16,
-                        __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq,avx512cd,"
-                                              "prefer-vector-width=512"))))
+MGSLAM_DEFINE_TILE_LOOP(tile_loop_avx512, 16, MGSLAM_TARGET_AVX512)
 #endif
+
+template <bool Backward>
+int64_t run_tiles(const Args& a) {
+#if defined(__x86_64__)
+  if (use_avx512()) return tile_loop_avx512<Backward>(a);
+#endif
+  return tile_loop_avx2<Backward>(a);
+}
+
+}  // namespace
 
 std::atomic<int> g_forced{0};  // 0 automatic, 1 avx2, 2 avx512
 
@@ -442,13 +386,7 @@ bool use_avx512() {
 #endif
 }
 
-template <bool Backward>
-int64_t run_tiles(const Args& a) {
-#if defined(__x86_64__)
-  if (use_avx512()) return tile_loop_avx512<Backward>(a);
-#endif
-  return tile_loop_avx2<Backward>(a);
-}
+namespace {
 
 Args make_args(const float* means2d, const float* conics, const float* opacities, const float* channels,
                int nc, const float* background, const float* row_extent, const Intrinsics& k,

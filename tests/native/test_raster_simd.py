@@ -3,7 +3,7 @@
 gcc's "loop vectorized" notes can refer to another loop, so this checks the instructions of the
 OpenMP tile-loop bodies themselves: the vectorised exp (a packed float->int conversion) and the
 backward's packed division must be there, at 512 bits in the AVX-512 clones and 256 in the AVX2 ones,
-with no scalar float compares left in the forward lane kernel.
+with no scalar float compares left in the forward lane kernel or the projection.
 """
 
 from __future__ import annotations
@@ -56,3 +56,8 @@ def test_tile_kernels_are_packed_simd(tmp_path):
         assert re.search(rf"vcvttps2dq %{reg}", backward), f"{isa} backward exp is not packed"
         assert re.search(rf"vdivps .*%{reg}", backward), f"{isa} backward division is not packed"
         assert "vcomiss" not in forward, f"{isa} forward has scalar float compares"
+        project = next(
+            text for name, text in bodies.items() if f"project_{isa}(" in name and "_omp_fn" in name
+        )
+        assert re.search(rf"vsqrtps .*%{reg}", project), f"{isa} projection is not packed"
+        assert "comiss" not in project, f"{isa} projection has scalar float compares"
