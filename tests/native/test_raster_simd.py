@@ -34,15 +34,15 @@ def _functions(asm: str) -> dict[str, str]:
 @pytest.mark.slow
 @pytest.mark.skipif(not (shutil.which("g++") and shutil.which("objdump")), reason="needs g++ and objdump")
 def test_tile_kernels_are_packed_simd(tmp_path):
-    obj = tmp_path / "rasterize.o"
-    subprocess.run(
-        ["g++", *FLAGS, f"-I{REPO / 'csrc'}", "-c", str(REPO / "csrc/raster/rasterize.cc"), "-o", str(obj)],
-        check=True,
-    )
-    asm = subprocess.run(
-        ["objdump", "-d", "-C", "--no-show-raw-insn", str(obj)], capture_output=True, text=True
-    )
-    bodies = _functions(asm.stdout)
+    bodies = {}
+    for source in ("rasterize", "project"):
+        obj = tmp_path / f"{source}.o"
+        src = REPO / "csrc" / "raster" / f"{source}.cc"
+        subprocess.run(["g++", *FLAGS, f"-I{REPO / 'csrc'}", "-c", str(src), "-o", str(obj)], check=True)
+        asm = subprocess.run(
+            ["objdump", "-d", "-C", "--no-show-raw-insn", str(obj)], capture_output=True, text=True
+        )
+        bodies |= _functions(asm.stdout)
 
     def body(isa: str, backward: bool) -> str:
         key = f"tile_loop_{isa}<{'true' if backward else 'false'}>"
