@@ -237,7 +237,7 @@ def synthesize(
         ConfigError: for an unknown preset; DatasetError: when ``out_dir`` may not be replaced.
     """
     timer = timer or StageTimer()
-    out_dir = Path(out_dir)
+    out_dir = Path(out_dir).resolve()
     staging = staging_folder(out_dir)
     try:
         summary = _generate(config, staging, progress, timer)

@@ -57,6 +57,8 @@ class Renderer:
             o3d.core.Tensor(mesh.vertices_m.astype(np.float32)),
             o3d.core.Tensor(mesh.triangles.astype(np.uint32)),
         )
+        # Build the ray-casting structure now: worker threads then only read it.
+        self._raycaster.cast_rays(o3d.core.Tensor(np.array([[0, 0, 1, 0, 0, 1]], np.float32)))
         self.camera = camera
         self.threads = threads
         self.blur_sigma_px = blur_sigma_px
