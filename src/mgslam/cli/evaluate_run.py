@@ -35,6 +35,14 @@ def register(targets: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--depth-scale", type=float, metavar="UNITS", help="depth units per metre, overriding the dataset's"
     )
+    parser.add_argument(
+        "--scale",
+        type=float,
+        default=1.0,
+        metavar="F",
+        help="render and compare at this fraction of the image size (default 1, the pinned protocol; "
+        "e.g. 0.5 for a map trained at half resolution)",
+    )
     parser.add_argument("--lpips-dir", type=Path, metavar="DIR", help="folder holding the LPIPS weight files")
     parser.add_argument("--no-report", action="store_true", help="do not write report.html")
     parser.set_defaults(handler=run)
@@ -50,7 +58,12 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--backend must be one of {', '.join(BACKENDS)}, got {args.backend!r}")
     sequence = open_sequence(args.data, depth_scale=args.depth_scale)
     evaluation = evaluate_run(
-        args.run_dir, sequence, every=args.every, backend=args.backend, lpips_weights_dir=args.lpips_dir
+        args.run_dir,
+        sequence,
+        every=args.every,
+        backend=args.backend,
+        lpips_weights_dir=args.lpips_dir,
+        resolution_scale=args.scale,
     )
     run_info = evaluation["run"]
     print(f"run               {args.run_dir}")

@@ -74,13 +74,12 @@ def _img(png: bytes, alt: str) -> str:
 
 
 def _fmt(value, digits: int = 3) -> str:
+    """A table cell: ``-`` for None, strings as they are, floats with ``digits`` decimals."""
     if value is None:
         return "-"
     if isinstance(value, str):
         return value
-    if isinstance(value, bool) or isinstance(value, int):
-        return str(value)
-    if not math.isfinite(value):
+    if isinstance(value, int) or not math.isfinite(value):  # bool is an int
         return str(value)
     return f"{value:.{digits}f}"
 
@@ -210,6 +209,7 @@ def _render_chosen(
     trajectory: TrajectoryEvaluation | None,
     chosen: list[tuple[str, dict]],
     every: int,
+    scale: float,
     backend: str,
 ) -> list[tuple[str, RenderedView]]:
     specs: dict[tuple[str, int], ViewSpec] = {
@@ -226,7 +226,10 @@ def _render_chosen(
         if spec is None:
             continue
         source = heldout if spec.kind == "heldout" else sequence
-        out.append((label, render_view(run, source.camera, spec, source[spec.frame_index], backend=backend)))
+        frame = source[spec.frame_index]
+        out.append(
+            (label, render_view(run, source.camera, spec, frame, backend=backend, resolution_scale=scale))
+        )
     return out
 
 
@@ -363,7 +366,8 @@ def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) 
         "held-out views: rendered at the ground-truth pose mapped into the estimate's frame "
         "by the ATE alignment.",
         f"Colour metrics on {rendering['colour_pixels']}; depth: {rendering['depth']}.",
-        f"LPIPS: {rendering['lpips']}. Render backend: {rendering['backend']}.",
+        f"LPIPS: {rendering['lpips']}. Render backend: {rendering['backend']}; images at "
+        f"{rendering.get('resolution_scale', 1.0):g}x the captured size.",
     ]
     if rendering["heldout_note"]:
         notes.append(rendering["heldout_note"] + ".")
@@ -419,7 +423,8 @@ def write_report(
     views = []
     if rendering is not None:
         chosen = choose_views(rendering["views"])
-        views = _render_chosen(run, sequence, trajectory, chosen, rendering["every"], backend)
+        scale = rendering.get("resolution_scale", 1.0)
+        views = _render_chosen(run, sequence, trajectory, chosen, rendering["every"], scale, backend)
     generated = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     title = f"mgslam run report — {run.root.name}"
     page = "\n".join(

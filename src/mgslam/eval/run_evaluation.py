@@ -33,6 +33,7 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 import yaml
@@ -57,6 +58,7 @@ from mgslam.geometry import invert
 from mgslam.io.association import associate_timestamps
 from mgslam.io.ply_gaussians import read_gaussian_ply, sh_dc_to_rgb
 from mgslam.io.trajectory import read_tum_trajectory
+from mgslam.mapping.keyframe_window import resize_depth
 from mgslam.pipeline.run_dir import RunDirectory
 from mgslam.render import GaussianParams, render, resolve_backend
 from mgslam.types import Camera, Frame
@@ -295,10 +297,31 @@ class RenderedView:
     depth_m: np.ndarray
 
 
+def resized_frame(frame: Frame, camera: Camera) -> Frame:
+    """``frame`` at ``camera``'s size: colour area-averaged, depth as the mapper resamples it
+    (:func:`mgslam.mapping.keyframe_window.resize_depth`: pixels across depth edges invalid)."""
+    if frame.rgb.shape[:2] == (camera.height, camera.width):
+        return frame
+    size = (camera.width, camera.height)
+    return replace(
+        frame,
+        rgb=cv2.resize(frame.rgb, size, interpolation=cv2.INTER_AREA),
+        depth=resize_depth(frame.depth, *size),
+        semantics=None,
+    )
+
+
 def render_view(
-    run: RunFiles, camera: Camera, spec: ViewSpec, frame: Frame, *, backend: str = "auto"
+    run: RunFiles,
+    camera: Camera,
+    spec: ViewSpec,
+    frame: Frame,
+    *,
+    backend: str = "auto",
+    resolution_scale: float = 1.0,
 ) -> RenderedView:
-    """Renders the run's map at ``spec.world_from_cam`` through ``camera`` (no gradients).
+    """Renders the run's map at ``spec.world_from_cam`` through ``camera`` (no gradients), or
+    through ``camera.scaled(resolution_scale)`` beside the frame resized to it.
 
     Raises:
         DatasetError: the frame's size differs from the camera's.
@@ -308,6 +331,9 @@ def render_view(
             f"frame {spec.frame_index} is {frame.width}x{frame.height} pixels, "
             f"the camera {camera.width}x{camera.height}"
         )
+    if resolution_scale != 1.0:
+        camera = camera.scaled(resolution_scale)
+        frame = resized_frame(frame, camera)
     with torch.no_grad():
         out = render(run.gaussians, camera, spec.world_from_cam, background=run.background, backend=backend)
     rgb = out.color.clamp(0.0, 1.0).numpy().astype(np.float64)
@@ -397,9 +423,8 @@ def rendering_table(evaluation: dict) -> str:
         return evaluation["rendering_note"]
     groups = group_records(rendering["views"])
     table = format_rendering_table({VIEW_GROUPS[k]: [_metrics_of(r) for r in v] for k, v in groups.items()})
-    if rendering["every"] != RENDER_EVERY_N_FRAMES:
-        table += f"\n{rendering['protocol']}"
-    return table
+    # The last line is the pinned protocol; this run's line adds any departure from it.
+    return table.rsplit("\n", 1)[0] + "\n" + rendering["protocol"]
 
 
 def format_run_evaluation(evaluation: dict, run_dir: str | Path, sequence: Sequence) -> str:
@@ -414,13 +439,15 @@ def format_run_evaluation(evaluation: dict, run_dir: str | Path, sequence: Seque
     return "\n".join(lines)
 
 
-def _rendering_protocol(every: int) -> str:
+def _rendering_protocol(every: int, resolution_scale: float) -> str:
     line = rendering_protocol_line()
+    departures = []
     if every != RENDER_EVERY_N_FRAMES:
-        line += (
-            f" [departs from the pinned protocol: every {every}th frame "
-            f"instead of every {RENDER_EVERY_N_FRAMES}th]"
-        )
+        departures.append(f"every {every}th frame instead of every {RENDER_EVERY_N_FRAMES}th")
+    if resolution_scale != 1.0:
+        departures.append(f"images scaled by {resolution_scale:g}")
+    if departures:
+        line += " [departs from the pinned protocol: " + ", ".join(departures) + "]"
     return line
 
 
@@ -448,6 +475,7 @@ def evaluate_rendering(
     every: int = RENDER_EVERY_N_FRAMES,
     backend: str = "auto",
     lpips_weights_dir: str | Path | None = None,
+    resolution_scale: float = 1.0,
 ) -> dict:
     """Renders and scores the views of :func:`select_views` and the held-out views (when the
     sequence has them and ``trajectory`` gives the alignment); the ``rendering`` part of
@@ -479,12 +507,15 @@ def evaluate_rendering(
             logger.warning("view of frame %d left out: %s", spec.frame_index, exc)
             unreadable.append({"frame_index": spec.frame_index, "kind": spec.kind, "error": str(exc)})
             continue
-        view = render_view(run, source.camera, spec, frame, backend=backend)
+        view = render_view(
+            run, source.camera, spec, frame, backend=backend, resolution_scale=resolution_scale
+        )
         records.append(_view_record(spec, score_view(view, lpips_weights_dir=lpips_weights_dir)))
     lpips_found = find_lpips_weights(lpips_weights_dir) is not None
     return {
-        "protocol": _rendering_protocol(every),
+        "protocol": _rendering_protocol(every, resolution_scale),
         "every": every,
+        "resolution_scale": resolution_scale,
         "backend": resolve_backend(backend, run.gaussians.means.device),
         "colour_pixels": COLOUR_MASK_RULE,
         "depth": DEPTH_RULE,
@@ -503,6 +534,7 @@ def evaluate_run(
     every: int = RENDER_EVERY_N_FRAMES,
     backend: str = "auto",
     lpips_weights_dir: str | Path | None = None,
+    resolution_scale: float = 1.0,
     write_metrics: bool = True,
 ) -> dict:
     """Evaluates a finished run against its dataset (see the module docstring) and, unless
@@ -514,6 +546,8 @@ def evaluate_run(
         every: render every ``every``-th frame (the protocol's 5).
         backend: :func:`mgslam.render.render` backend.
         lpips_weights_dir: where to look first for the LPIPS weights.
+        resolution_scale: render and compare at this fraction of the image size (1 in the
+            protocol; 0.5, say, to score a map at the mapping resolution it was trained at).
 
     Returns:
         JSON-ready dict: ``protocol``, ``dataset``, ``run`` (poses, keyframes, Gaussians, map.ply
@@ -530,6 +564,8 @@ def evaluate_run(
     """
     if every < 1:
         raise EvaluationError(f"render every N-th frame needs N >= 1, got {every}")
+    if not 0 < resolution_scale <= 1:
+        raise EvaluationError(f"resolution scale must be in (0, 1], got {resolution_scale}")
     start = time.perf_counter()
     run = read_run(run_dir)
     has_map = run.map_ply.is_file()
@@ -542,7 +578,13 @@ def evaluate_run(
     if has_map:
         rendering_note = ""
         rendering = evaluate_rendering(
-            run, sequence, trajectory, every=every, backend=backend, lpips_weights_dir=lpips_weights_dir
+            run,
+            sequence,
+            trajectory,
+            every=every,
+            backend=backend,
+            lpips_weights_dir=lpips_weights_dir,
+            resolution_scale=resolution_scale,
         )
     evaluation = {
         "protocol": EVALUATION_PROTOCOL,

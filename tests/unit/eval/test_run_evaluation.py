@@ -192,6 +192,21 @@ def test_another_every_is_reported_as_a_departure(tmp_path, sequence):
         evaluate_run(tmp_path / "run", sequence, every=0)
 
 
+def test_a_reduced_resolution_is_a_reported_departure(tmp_path, sequence):
+    evaluation = evaluate_run(
+        write_run(tmp_path / "run"), sequence, resolution_scale=0.5, write_metrics=False
+    )
+    rendering = evaluation["rendering"]
+    assert rendering["resolution_scale"] == 0.5
+    assert "departs from the pinned protocol: images scaled by 0.5" in rendering["protocol"]
+    assert "images scaled by 0.5" in rendering_table(evaluation)
+    # The half-size render of the exact map against the area-averaged capture: close, not exact.
+    assert 30 < rendering["groups"]["training_views"]["psnr_db"] < UINT8_ROUNDING_PSNR_DB
+    assert rendering["groups"]["heldout_views"]["depth_l1_cm"] < 5.0
+    with pytest.raises(EvaluationError, match=r"resolution scale must be in \(0, 1\]"):
+        evaluate_run(tmp_path / "run", sequence, resolution_scale=2.0)
+
+
 def test_without_ground_truth_the_trajectory_and_heldout_parts_say_why(tmp_path, dataset):
     data = shutil.copytree(dataset, tmp_path / "data", ignore=shutil.ignore_patterns("heldout"))
     (data / "groundtruth.txt").unlink()
