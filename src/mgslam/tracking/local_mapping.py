@@ -185,8 +185,9 @@ class LocalMapper:
                     continue
                 lm = mine[cand]
                 d = hamming(table.descriptors[lm], other.features.points.descriptors[nearest])
-                for lm_i, kp_i, good in zip(lm, nearest, d <= FUSE_MAX_HAMMING, strict=True):
-                    if not good or not table.alive[lm_i] or other.id in table.observations[lm_i]:
+                act = (d <= FUSE_MAX_HAMMING) & (other.point_lm[nearest] != lm)  # most are already linked
+                for lm_i, kp_i in zip(lm[act], nearest[act], strict=True):
+                    if not table.alive[lm_i] or other.id in table.observations[lm_i]:
                         continue
                     existing = int(other.point_lm[kp_i])
                     if existing < 0:

@@ -1,7 +1,8 @@
 """Per-frame measurement arrays of the optimisation residuals, computed once per frame.
 
 Point rows ``(u, v, u_r)`` with ORB-SLAM2's RGB-D stereo coordinate ``u_r = u - bf / z`` for close
-points (``z < close_depth``) and ``-1`` otherwise, information ``1 / scale^(2 octave)``; line rows:
+points (``z < close_depth``, when ``use_stereo_coordinate``) and ``-1`` otherwise, information
+``1 / scale^(2 octave)``; line rows:
 the normalised image line with information ``1 / line_scale^(2 octave)`` and the back-projected
 3D segment with information ``1 / sigma²``, sigma from the feature fit, floored by
 ``line_sigma_3d_floor_m z²``.
@@ -69,7 +70,7 @@ def frame_observations(features: FrameFeatures, camera: Camera, config: Tracking
     pts = features.points
     kp = pts.keypoints_px.astype(np.float64)
     depth = pts.depth_m.astype(np.float64)
-    close = (depth > 0) & (depth < close_depth_m(config))
+    close = (depth > 0) & (depth < close_depth_m(config)) & config.use_stereo_coordinate
     ur = np.where(close, kp[:, 0] - bf_of(camera, config) / np.where(close, depth, 1.0), -1.0)
     scale = features.point_scale_factors.astype(np.float64)[pts.octave]
     point_obs = np.concatenate([kp, ur[:, None]], axis=1)

@@ -344,7 +344,7 @@ class Tracker:
             )
             return False
         cur.cam_from_world = np.eye(4)
-        self._insert_keyframe(cur, initial=True)
+        self._insert_keyframe(cur)
         self._last = cur
         logger.info(
             "map initialised on frame %d with %d points, %d lines",
@@ -388,7 +388,7 @@ class Tracker:
             return False
         return self._mapper.idle or self._mapper.queued() < 3
 
-    def _insert_keyframe(self, cur: _Current, initial: bool = False) -> Keyframe:
+    def _insert_keyframe(self, cur: _Current) -> Keyframe:
         c = self.config
         pts = cur.features.points
         lines = cur.features.lines

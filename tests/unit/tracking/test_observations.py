@@ -37,8 +37,9 @@ def _features() -> FrameFeatures:
 
 
 def test_point_rows_stereo_coordinate_and_information():
-    config = TrackingConfig()
+    config = TrackingConfig(use_stereo_coordinate=True)
     obs = frame_observations(_features(), CAMERA, config)
+    assert (frame_observations(_features(), CAMERA, TrackingConfig()).point_obs[:, 2] < 0).all()
     bf = bf_of(CAMERA, config)
     assert bf == 0.08 * 500.0
     # Close point (2 m < 3.2 m): u_r = u - bf / z; no depth or far (5 m): mono.
