@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "raster/raster.h"
+#include "raster/simd.h"
 
 namespace mgslam::raster {
 namespace {
@@ -39,40 +40,97 @@ uint32_t float_bits(float f) {
 
 }  // namespace
 
+namespace {
+
+// Tile rectangles of W Gaussians (lane vectors). ln(255 o) is bounded from above from the float's
+// exponent and mantissa (ln x <= ln 2 (e + m - 1 + 0.0861) for x = m 2^e, m in [1, 2)), so the
+// ellipse is at most 0.6 % too large: still conservative, hence exact.
+template <int W>
+MGSLAM_INLINE void rect_block(int64_t i0, int count, const float* means2d, const float* conics,
+                              const float* opacities, const int32_t* radii, const Intrinsics& k, int32_t* rects,
+                              float* row_extent) {
+  using F = typename Lanes<W>::F;
+  using I = typename Lanes<W>::I;
+  alignas(64) float in[7][W];
+  for (int i = 0; i < W; ++i) {
+    const int64_t g = i0 + std::min(i, count - 1);
+    in[0][i] = means2d[2 * g];
+    in[1][i] = means2d[2 * g + 1];
+    for (int c = 0; c < 3; ++c) in[2 + c][i] = conics[3 * g + c];
+    in[5][i] = opacities[g];
+    in[6][i] = static_cast<float>(radii[g]);
+  }
+  const F zero = F{}, one = splat<F>(1.0f);
+  const F A = vload<F>(in[2]), B = vload<F>(in[3]), C = vload<F>(in[4]);
+  const F x = 255.0f * vload<F>(in[5]), r = vload<F>(in[6]);
+  const F det = A * C - B * B;
+  // One compare for all three conditions (x > 1, det > 0, r > 0): min by value selects.
+  F m = x - 1.0f;
+  m = m < det ? m : det;
+  m = m < r ? m : r;
+  // m > 0 from the integer view (positive floats are positive integers): a compare-made float
+  // mask here would be merged with the later selects into scalar code.
+  const F valid = (F)(((I)m > 0) & (I)one);
+  const I bits = (I)(x > 1.0f ? x : one);
+  const F e = __builtin_convertvector((bits >> 23) - 127, F);
+  const F mant = (F)((bits & 0x007FFFFF) | 0x3F800000);
+  const F t = 2.0f * 0.69314718f * (e + mant - 1.0f + 0.0861f);
+  const F det_s = valid > 0.5f ? det : one;
+  const F ex = vsqrt<W>(valid > 0.5f ? t * C / det_s : zero) * 1.001f + 0.05f;
+  const F ey = vsqrt<W>(valid > 0.5f ? t * A / det_s : zero) * 1.001f + 0.05f;
+  const F hx = ex < r ? ex : r, hy = ey < r ? ey : r;
+  const F u = vload<F>(in[0]), v = vload<F>(in[1]);
+  const float nx = static_cast<float>(tiles_x(k)), ny = static_cast<float>(tiles_y(k));
+  const float inv = 1.0f / kTile;
+  auto clamp = [](F x_, float lo, float hi) {
+    x_ = x_ > lo ? x_ : splat<F>(lo);
+    return x_ < hi ? x_ : splat<F>(hi);
+  };
+  const F x0 = clamp(vfloor<W>(clamp((u - hx) * inv, -1.0f, nx + 1.0f)), 0.0f, nx);
+  const F x1 = clamp(vfloor<W>(clamp((u + hx) * inv, -1.0f, nx + 1.0f)) + 1.0f, 0.0f, nx);
+  const F y0 = clamp(vfloor<W>(clamp((v - hy) * inv, -1.0f, ny + 1.0f)), 0.0f, ny);
+  const F y1 = clamp(vfloor<W>(clamp((v + hy) * inv, -1.0f, ny + 1.0f)) + 1.0f, 0.0f, ny);
+  const F keep = (x1 - x0) * (y1 - y0) > 0.5f ? valid : zero;
+  alignas(64) int32_t out[4][W];
+  alignas(64) float extent[W];
+  const F corners[4] = {x0, y0, x1, y1};
+  for (int c = 0; c < 4; ++c) {
+    const I ci = __builtin_convertvector(keep * corners[c], I);
+    std::memcpy(out[c], &ci, sizeof out[c]);
+  }
+  vstore(extent, keep * ey);
+  for (int i = 0; i < count; ++i) {
+    const int64_t g = i0 + i;
+    for (int c = 0; c < 4; ++c) rects[4 * g + c] = out[c][i];
+    row_extent[g] = extent[i];
+  }
+}
+
+#define MGSLAM_DEFINE_RECTS(NAME, W, ATTR)                                                                  \
+  ATTR void NAME(int64_t n, const float* means2d, const float* conics, const float* opacities,              \
+                 const int32_t* radii, const Intrinsics& k, int32_t* rects, float* row_extent) {            \
+    const int64_t n_blocks = (n + W - 1) / W;                                                               \
+    _Pragma("omp parallel for schedule(static)") for (int64_t blk = 0; blk < n_blocks; ++blk)               \
+      rect_block<W>(blk * W, static_cast<int>(std::min<int64_t>(W, n - blk * W)), means2d, conics, opacities, \
+                    radii, k, rects, row_extent);                                                           \
+  }
+
+MGSLAM_DEFINE_RECTS(rects_avx2, 8, )
+#if defined(__x86_64__)
+MGSLAM_DEFINE_RECTS(rects_avx512, 16, MGSLAM_TARGET_AVX512)
+#endif
+
+}  // namespace
+
 int64_t bin_count(int64_t n, const float* means2d, const float* conics, const float* opacities,
                   const int32_t* radii, const Intrinsics& k, int32_t* rects, float* row_extent,
                   int64_t* pair_base) {
-  const float nx = static_cast<float>(tiles_x(k)), ny = static_cast<float>(tiles_y(k));
-  const float inv = 1.0f / kTile;
-#pragma omp parallel for schedule(static)
-  for (int64_t i = 0; i < n; ++i) {
-    int32_t* rect = rects + 4 * i;
-    rect[0] = rect[1] = rect[2] = rect[3] = 0;
-    row_extent[i] = 0.0f;
-    const float o = opacities[i];
-    if (radii[i] <= 0 || !(o * 255.0f > 1.0f)) continue;
-    // alpha >= 1/255 inside d^T S^-1 d <= 2 ln(255 o); that ellipse's half extents are
-    // sqrt(t S_xx), sqrt(t S_yy) with S = conic^-1. The margin covers float rounding.
-    const float A = conics[3 * i], B = conics[3 * i + 1], C = conics[3 * i + 2];
-    const float det = A * C - B * B;
-    if (!(det > 0.0f)) continue;
-    const float t = 2.0f * std::log(255.0f * o);
-    const float ex = std::sqrt(t * C / det) * 1.001f + 0.05f;
-    const float ey = std::sqrt(t * A / det) * 1.001f + 0.05f;
-    const float r = static_cast<float>(radii[i]);
-    const float u = means2d[2 * i], v = means2d[2 * i + 1];
-    const float x0 = std::clamp(std::floor((u - std::min(r, ex)) * inv), 0.0f, nx);
-    const float x1 = std::clamp(std::floor((u + std::min(r, ex)) * inv) + 1.0f, 0.0f, nx);
-    const float y0 = std::clamp(std::floor((v - std::min(r, ey)) * inv), 0.0f, ny);
-    const float y1 = std::clamp(std::floor((v + std::min(r, ey)) * inv) + 1.0f, 0.0f, ny);
-    // Only ever a subset of the radius square's tiles: min(r, e) shrinks both ends.
-    if (x1 <= x0 || y1 <= y0) continue;
-    rect[0] = static_cast<int32_t>(x0);
-    rect[1] = static_cast<int32_t>(y0);
-    rect[2] = static_cast<int32_t>(x1);
-    rect[3] = static_cast<int32_t>(y1);
-    row_extent[i] = ey;
-  }
+#if defined(__x86_64__)
+  if (use_avx512())
+    rects_avx512(n, means2d, conics, opacities, radii, k, rects, row_extent);
+  else
+#endif
+    rects_avx2(n, means2d, conics, opacities, radii, k, rects, row_extent);
   int64_t total = 0;
   for (int64_t i = 0; i < n; ++i) {
     pair_base[i] = total;

@@ -49,6 +49,7 @@ struct Scratch {
   std::vector<float> mx, my, A, B, C, op, col;
   std::vector<int32_t> rlo, rhi;
   std::vector<int32_t> row_lists;  // forward: per-row list positions, up to 16 x max_list
+  std::vector<float> out_planes;   // forward: one row's channel planes, nc x 16
   std::vector<float> pix;  // per-pixel channel planes: nc x 256 (forward sums, backward dL/dpixel)
   std::vector<float> acc;  // channel accumulators of the generic-channel kernels: 2 x nc x 16
   alignas(64) float T[kTilePixels];
@@ -57,7 +58,8 @@ struct Scratch {
   alignas(64) float last[kTilePixels];  // list position (exact in float below 2^24), -1 = none
   Scratch(int64_t max_list, int nc)
       : mx(max_list), my(max_list), A(max_list), B(max_list), C(max_list), op(max_list),
-        col(max_list * nc), rlo(max_list), rhi(max_list), row_lists(kTile * max_list), pix(static_cast<size_t>(nc) * kTilePixels),
+        col(max_list * nc), rlo(max_list), rhi(max_list), row_lists(kTile * max_list),
+        out_planes(static_cast<size_t>(nc) * kTile), pix(static_cast<size_t>(nc) * kTilePixels),
         acc(static_cast<size_t>(2 * nc) * kTile) {}
 };
 
@@ -130,6 +132,7 @@ MGSLAM_INLINE int64_t forward_tile(int tile, const Args& a, Scratch& s) {
   const F zero = F{}, one = splat<F>(1.0f);
   const F lane = vload<F>(kLaneIndex);
   const int width = a.k.width;
+  auto T_out_v = [](const F& T_live, const F& T_kept) { return T_live > 0.0f ? T_live : T_kept; };
   for (int q = 0; q < kGroups && q * R < t.rows; ++q) {
     for (int h = 0; h < kTile; h += W) {
       const float px0 = static_cast<float>(t.x0 + h);
@@ -187,8 +190,8 @@ MGSLAM_INLINE int64_t forward_tile(int tile, const Args& a, Scratch& s) {
         }
       }
       for (int i = 0; i < R && q * R + i < t.rows; ++i) {
-        alignas(64) float T_out[W], last_out[W], cnt_out[W], sum_out[W];
-        vstore(T_out, T[i] > 0.0f ? T[i] : T_keep[i]);
+        alignas(64) float T_out[W], last_out[W], cnt_out[W];
+        vstore(T_out, T_out_v(T[i], T_keep[i]));
         vstore(last_out, last[i]);
         vstore(cnt_out, cnt[i]);
         const int lanes = std::min(W, t.cols - h);
@@ -198,15 +201,19 @@ MGSLAM_INLINE int64_t forward_tile(int tile, const Args& a, Scratch& s) {
           a.n_contrib[pix0 + x] = static_cast<int32_t>(cnt_out[x]);
           a.last[pix0 + x] = static_cast<int32_t>(last_out[x]);
         }
+        // Channel planes to the interleaved H x W x C image, written in address order.
+        float* planes = s.out_planes.data();
         for (int c = 0; c < nc; ++c) {
           if constexpr (NC > 0) {
-            vstore(sum_out, sums[i][c]);
+            vstore(planes + c * W, sums[i][c] + T_out_v(T[i], T_keep[i]) * a.background[c]);
           } else {
-            std::memcpy(sum_out, s.acc.data() + (i * nc + c) * W, sizeof sum_out);
+            vstore(planes + c * W, vload<F>(s.acc.data() + (i * nc + c) * W) +
+                                       T_out_v(T[i], T_keep[i]) * a.background[c]);
           }
-          const float bg = a.background[c];
-          for (int x = 0; x < lanes; ++x) a.image[(pix0 + x) * nc + c] = sum_out[x] + T_out[x] * bg;
         }
+        float* out = a.image + pix0 * nc;
+        for (int x = 0; x < lanes; ++x)
+          for (int c = 0; c < nc; ++c) out[x * nc + c] = planes[c * W + x];
       }
     }
   }
