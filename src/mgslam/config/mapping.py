@@ -22,6 +22,9 @@ class MappingConfig:
     resolution_scale: float = doc_field(
         1.0, "images are resized by this factor before mapping (0.5 = half width and height)"
     )
+    refine_resolution_scale: float = doc_field(
+        1.0, "resolution factor of the final refinement (1.0 = full size, so full-size renders stay sharp)"
+    )
     iters_per_keyframe: int = doc_field(150, "optimisation iterations after each keyframe (paper n_map)")
     refine_iters: int = doc_field(
         1500, "iterations of the final refinement over all keyframes when refine() gets no count"
@@ -58,6 +61,9 @@ class MappingConfig:
     init_scale_factor: float = doc_field(
         0.5, "initial isotropic scale = factor * sqrt(r_d) * pixel footprint (D / f) of the new Gaussian"
     )
+    init_flatness: float = doc_field(
+        0.1, "where depth gives a surface normal, new Gaussians are flat: normal-axis scale = this * in-plane"
+    )
     # --- learning rates (paper table; positions as 3DGS) -------------------------------------------
     lr_position_init: float = doc_field(1.6e-4, "initial position learning rate, times the scene extent")
     lr_position_final: float = doc_field(1.6e-6, "final position learning rate, times the scene extent")
@@ -72,6 +78,9 @@ class MappingConfig:
     )
     # --- loss -----------------------------------------------------------------------------------------
     lambda_depth: float = doc_field(0.1, "paper lambda_D: weight of the L1 depth term (metres)")
+    depth_loss_alpha_weighted: bool = doc_field(
+        True, "compare the blended depth with alpha * observed depth (unbiased; False = the paper's plain L1)"
+    )
     lambda_semantic: float = doc_field(0.1, "paper lambda_S: weight of the L1 semantic term")
     lambda_line: float = doc_field(0.25, "paper lambda_l: extra weight of pixels on fused line segments")
     line_width_px: int = doc_field(
@@ -109,6 +118,7 @@ class MappingConfig:
             check(cond, _OWNER, name, f"{message}, got {getattr(self, name)!r}")
 
         need(0 < self.resolution_scale <= 1, "resolution_scale", "must be in (0, 1]")
+        need(0 < self.refine_resolution_scale <= 1, "refine_resolution_scale", "must be in (0, 1]")
         for name in ("iters_per_keyframe", "refine_iters", "window_recent", "window_random", "densify_every",
                      "prune_min_age_iters", "opacity_reset_every", "lr_position_max_steps"):
             need(getattr(self, name) >= 0, name, "must be >= 0")
@@ -123,6 +133,7 @@ class MappingConfig:
         need(0 < self.init_opacity < 1, "init_opacity", "must be in (0, 1)")
         need(0 < self.opacity_reset_value < 1, "opacity_reset_value", "must be in (0, 1)")
         need(self.init_scale_factor > 0, "init_scale_factor", "must be > 0")
+        need(0 < self.init_flatness <= 1, "init_flatness", "must be in (0, 1]")
         for name in ("lr_position_init", "lr_position_final", "lr_color", "lr_semantic", "lr_opacity",
                      "lr_scale", "lr_rotation"):
             need(getattr(self, name) >= 0, name, "must be >= 0")

@@ -14,7 +14,9 @@ import numpy as np
 import torch
 
 from mgslam.config.mapping import MappingConfig
+from mgslam.geometry import matrix_to_quat_xyzw
 from mgslam.io.ply_gaussians import SH_C0
+from mgslam.mapping.gaussian_map import quat_multiply_xyzw
 from mgslam.types import Camera
 
 
@@ -45,6 +47,21 @@ def uncovered_mask(
     return low_alpha | in_front
 
 
+def surface_quats_xyzw(normals: torch.Tensor) -> torch.Tensor:
+    """M×4 xyzw rotations taking the local z axis to each unit normal (M×3; either sign).
+
+    A zero normal gives the identity. The normal is first flipped to ``n_z >= 0`` (a flat Gaussian
+    is symmetric), which keeps the half-way construction ``(z × n, 1 + z·n)`` away from its
+    singularity.
+    """
+    n = torch.where(normals[:, 2:3] < 0, -normals, normals).double()
+    quats = torch.stack([-n[:, 1], n[:, 0], torch.zeros_like(n[:, 0]), 1.0 + n[:, 2]], dim=1)
+    length = quats.norm(dim=1, keepdim=True)
+    identity = torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=torch.float64)
+    ok = (normals.abs().sum(dim=1, keepdim=True) > 0) & (length > 1e-9)
+    return torch.where(ok, quats / length.clamp_min(1e-12), identity)
+
+
 def new_gaussians(
     rgb: torch.Tensor,
     depth_m: torch.Tensor,
@@ -55,6 +72,7 @@ def new_gaussians(
     config: MappingConfig,
     generator: torch.Generator,
     semantic_dim: int = 3,
+    normals_in_cam: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """Rows of new Gaussians (see :data:`mgslam.mapping.gaussian_map.PARAM_NAMES`) for one keyframe.
 
@@ -68,9 +86,12 @@ def new_gaussians(
         config: insertion settings (``downsample_ratio``, jitters, initial opacity and scale).
         generator: the CPU torch generator all random draws use (determinism).
         semantic_dim: width F of the semantic feature.
+        normals_in_cam: H×W×3 unit surface normals (zeros where unknown), or ``None``. Where a normal
+            is known the Gaussian is flat: its third axis lies along the normal with
+            ``init_flatness`` times the in-plane scale; elsewhere it is isotropic.
 
     Returns:
-        ``{"means": M×3 (world), "log_scales": M×3, "quats_xyzw": M×4 (identity),
+        ``{"means": M×3 (world), "log_scales": M×3, "quats_xyzw": M×4,
         "opacity_logits": M, "sh_dc": M×3, "semantics": M×F}``.
     """
     h, w = depth_m.shape
@@ -96,8 +117,16 @@ def new_gaussians(
     focal = 0.5 * (camera.fx + camera.fy)
     scale = config.init_scale_factor * math.sqrt(config.downsample_ratio) * z / focal
     m = int(z.shape[0])
-    quats = torch.zeros((m, 4), dtype=torch.float32)
+    log_scales = torch.log(scale)[:, None].repeat(1, 3)
+    quats = torch.zeros((m, 4), dtype=torch.float64)
     quats[:, 3] = 1.0
+    if normals_in_cam is not None:
+        normals = normals_in_cam[v, u].double()
+        has_normal = normals.abs().sum(dim=1) > 0
+        log_scales[has_normal, 2] += math.log(config.init_flatness)
+        pose_quat = torch.from_numpy(matrix_to_quat_xyzw(pose[:3, :3].numpy()))
+        quats = torch.from_numpy(quat_multiply_xyzw(pose_quat[None].numpy(),
+                                                    surface_quats_xyzw(normals).numpy()))
     logit = math.log(config.init_opacity / (1.0 - config.init_opacity))
     if semantic_code is not None:
         semantics = semantic_code[v, u].to(torch.float32)
@@ -105,8 +134,8 @@ def new_gaussians(
         semantics = torch.zeros((m, semantic_dim), dtype=torch.float32)
     return {
         "means": means.to(torch.float32),
-        "log_scales": torch.log(scale).to(torch.float32)[:, None].expand(m, 3).contiguous(),
-        "quats_xyzw": quats,
+        "log_scales": log_scales.to(torch.float32),
+        "quats_xyzw": quats.to(torch.float32),
         "opacity_logits": torch.full((m,), logit, dtype=torch.float32),
         "sh_dc": ((rgb[v, u].to(torch.float32) - 0.5) / SH_C0),
         "semantics": semantics,

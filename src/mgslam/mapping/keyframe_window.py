@@ -1,8 +1,9 @@
-"""Keyframes kept for mapping (images at mapping resolution) and the optimisation window.
+"""Keyframes kept for mapping and the optimisation window.
 
-A keyframe is stored compactly (uint8 colour and labels, float32 depth, a bool line mask) and
-turned into loss targets on demand. The window of a new keyframe is itself, its most recent
-predecessors and a few random older keyframes (so earlier parts of the map are not forgotten).
+A keyframe is stored compactly (uint8 colour and labels, float32 depth, its line segments) at the
+largest resolution mapping needs, and turned into loss targets at any resolution on demand. The
+window of a new keyframe is itself, its most recent predecessors and a few random older keyframes
+(so earlier parts of the map are not forgotten).
 """
 
 from __future__ import annotations
@@ -24,14 +25,15 @@ _MAX_BLOCK_DEPTH_SPREAD = 0.02
 
 @dataclass
 class Keyframe:
-    """One keyframe at mapping resolution.
+    """One keyframe at its storage resolution (the larger of the mapping and refinement ones).
 
     Attributes:
         kf_id: the tracker's keyframe id.
         rgb: H×W×3 uint8.
         depth_m: H×W float32 metres, 0 = invalid.
         semantics: H×W uint8 class ids, or ``None``.
-        lines: H×W bool mask of fused line-segment pixels, or ``None``.
+        segments_px: N×4 fused line segments ``(x0, y0, x1, y1)`` in pixels of this storage size,
+            or ``None``.
         world_from_cam: 4×4 float64 current pose estimate.
     """
 
@@ -39,21 +41,40 @@ class Keyframe:
     rgb: np.ndarray
     depth_m: np.ndarray
     semantics: np.ndarray | None
-    lines: np.ndarray | None
+    segments_px: np.ndarray | None
     world_from_cam: np.ndarray
 
-    def targets(self, config: MappingConfig) -> KeyframeTargets:
-        """Loss targets as float32 tensors."""
+    @property
+    def size(self) -> tuple[int, int]:
+        """``(width, height)`` of the stored images."""
+        return int(self.rgb.shape[1]), int(self.rgb.shape[0])
+
+    def targets(self, config: MappingConfig, width: int | None = None,
+                height: int | None = None) -> KeyframeTargets:
+        """Loss targets as float32 tensors, resized to ``width``×``height`` (default: as stored)."""
+        size = (width or self.size[0], height or self.size[1])
+        same = size == self.size
+        rgb = self.rgb if same else cv2.resize(self.rgb, size, interpolation=cv2.INTER_AREA)
+        depth = self.depth_m if same else resize_depth(self.depth_m, *size)
+        labels = self.semantics
+        if labels is not None and not same:
+            labels = cv2.resize(labels, size, interpolation=cv2.INTER_NEAREST)
         weight = None
-        if self.lines is not None and config.lambda_line > 0:
-            weight = torch.from_numpy(1.0 + config.lambda_line * self.lines.astype(np.float32))
-        code = None if self.semantics is None else torch.from_numpy(encode_semantics(self.semantics))
+        if self.segments_px is not None and config.lambda_line > 0:
+            segments = rescale_pixels(self.segments_px, size[0] / self.size[0])
+            mask = line_mask(segments, size[1], size[0], config.line_width_px)
+            weight = torch.from_numpy(1.0 + config.lambda_line * mask.astype(np.float32))
         return KeyframeTargets(
-            rgb=torch.from_numpy(self.rgb.astype(np.float32) / 255.0),
-            depth_m=torch.from_numpy(self.depth_m),
-            semantic_code=code,
+            rgb=torch.from_numpy(rgb.astype(np.float32) / 255.0),
+            depth_m=torch.from_numpy(np.ascontiguousarray(depth, dtype=np.float32)),
+            semantic_code=None if labels is None else torch.from_numpy(encode_semantics(labels)),
             pixel_weight=weight,
         )
+
+
+def rescale_pixels(points_px: np.ndarray, factor: float) -> np.ndarray:
+    """Pixel coordinates (any shape, x/y interleaved) in an image resized by ``factor``."""
+    return (np.asarray(points_px, dtype=np.float64) + 0.5) * factor - 0.5
 
 
 def resize_depth(depth_m: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -79,22 +100,22 @@ def make_keyframe(
     world_from_cam: np.ndarray,
     line_segments_px: np.ndarray | None,
     camera: Camera,
-    map_camera: Camera,
+    storage_camera: Camera,
     config: MappingConfig,
 ) -> Keyframe:
-    """Resizes one keyframe from ``camera``'s to ``map_camera``'s resolution and draws its lines.
+    """Resizes one keyframe from ``camera``'s resolution to ``storage_camera``'s.
 
     Args:
         rgb, depth_m, semantics: the full-resolution images (``camera``'s size).
         line_segments_px: N×4 fused segment endpoints in full-resolution pixels, or ``None``.
+        config: ``max_depth_m`` (farther depth becomes invalid).
     """
     if rgb.shape[:2] != (camera.height, camera.width) or depth_m.shape != (camera.height, camera.width):
         raise ValueError(
             f"keyframe {kf_id}: images are {rgb.shape[1]}x{rgb.shape[0]} / "
-            f"{depth_m.shape[1]}x{depth_m.shape[0]}, "
-            f"the camera is {camera.width}x{camera.height}"
+            f"{depth_m.shape[1]}x{depth_m.shape[0]}, the camera is {camera.width}x{camera.height}"
         )
-    size = (map_camera.width, map_camera.height)
+    size = (storage_camera.width, storage_camera.height)
     depth = np.where(np.isfinite(depth_m), depth_m, 0).astype(np.float32)
     if config.max_depth_m > 0:
         depth = np.where(depth <= config.max_depth_m, depth, 0).astype(np.float32)
@@ -103,17 +124,16 @@ def make_keyframe(
     labels = None
     if semantics is not None:
         labels = semantics.copy() if same else cv2.resize(semantics, size, interpolation=cv2.INTER_NEAREST)
-    lines = None
+    segments = None
     if line_segments_px is not None:
-        factor = map_camera.width / camera.width
-        segments = (np.asarray(line_segments_px, dtype=np.float64).reshape(-1, 4) + 0.5) * factor - 0.5
-        lines = line_mask(segments, map_camera.height, map_camera.width, config.line_width_px)
+        segments = rescale_pixels(np.asarray(line_segments_px, dtype=np.float64).reshape(-1, 4),
+                                  storage_camera.width / camera.width)
     return Keyframe(
         kf_id=int(kf_id),
         rgb=np.ascontiguousarray(small_rgb, dtype=np.uint8),
         depth_m=resize_depth(depth, *size),
         semantics=None if labels is None else np.ascontiguousarray(labels, dtype=np.uint8),
-        lines=lines,
+        segments_px=segments,
         world_from_cam=np.asarray(world_from_cam, dtype=np.float64).copy(),
     )
 
@@ -146,7 +166,7 @@ class KeyframeStore:
         for kf in self._keyframes.values():
             total += kf.rgb.nbytes + kf.depth_m.nbytes
             total += 0 if kf.semantics is None else kf.semantics.nbytes
-            total += 0 if kf.lines is None else kf.lines.nbytes
+            total += 0 if kf.segments_px is None else kf.segments_px.nbytes
         return total
 
     def window(self, current_id: int, n_recent: int, n_random: int, generator: torch.Generator) -> list[int]:

@@ -3,6 +3,12 @@ with pixels on fused line segments weighted by ``1 + lambda_l`` (the line photom
 
 ``L = sum_pix L_pix + lambda_l sum_{pix on lines} L_pix``, divided by the pixel count so its scale
 does not depend on the resolution (3DGS averages its L1 the same way).
+
+Depth term: the paper compares the alpha-blended depth ``D = sum_i w_i z_i`` with the observation.
+Where alpha < 1 that blend is short of the surface by ``(1 - alpha) z``, so the loss pushes every
+Gaussian outwards (a centimetre-level bias at alpha 0.99 and 3 m). By default
+(``depth_loss_alpha_weighted``) the blend is compared with ``alpha * D_obs`` instead:
+``|sum_i w_i (z_i - D_obs)|``, the alpha-weighted error of the expected depth, which is unbiased.
 """
 
 from __future__ import annotations
@@ -66,7 +72,8 @@ def mapping_loss(
     valid = target.depth_m > 0
     if config.lambda_depth > 0:
         zero = torch.zeros_like(target.depth_m)
-        depth_err = torch.where(valid, (rendered.depth - target.depth_m).abs(), zero)
+        observed = target.depth_m * rendered.alpha if config.depth_loss_alpha_weighted else target.depth_m
+        depth_err = torch.where(valid, (rendered.depth - observed).abs(), zero)
         per_pixel = per_pixel + config.lambda_depth * depth_err
         parts["depth_l1_m"] = float(depth_err.detach().sum() / valid.sum().clamp_min(1))
     if config.lambda_semantic > 0 and target.semantic_code is not None and rendered.features is not None:

@@ -31,6 +31,7 @@ from mgslam.mapping.insertion import new_gaussians, uncovered_mask
 from mgslam.mapping.keyframe_window import KeyframeStore, make_keyframe
 from mgslam.mapping.losses import KeyframeTargets, mapping_loss, psnr
 from mgslam.mapping.semantics import SEMANTIC_DIM
+from mgslam.ops.pointcloud import backproject_depth
 from mgslam.render import GaussianParams, RenderOutput, render
 from mgslam.types import Camera, Frame
 
@@ -75,14 +76,18 @@ class Mapper:
     def __init__(self, camera: Camera, config: MappingConfig | None = None, seed: int = 0) -> None:
         self.camera = camera.undistorted()
         self.config = config or MappingConfig()
-        scale = self.config.resolution_scale
-        self.map_camera = self.camera if scale == 1.0 else self.camera.scaled(scale)
+        self.map_camera = self._scaled(self.config.resolution_scale)
+        self.refine_camera = self._scaled(self.config.refine_resolution_scale)
+        self._storage_camera = max(self.map_camera, self.refine_camera, key=lambda cam: cam.width)
         self.seed = int(seed)
         self.generator = torch.Generator().manual_seed(self.seed)
         self.keyframes = KeyframeStore()
         self._map: GaussianMap | None = None
         self._lock = threading.RLock()
         self._background = torch.tensor(self.config.background, dtype=torch.float32)
+
+    def _scaled(self, factor: float) -> Camera:
+        return self.camera if factor == 1.0 else self.camera.scaled(factor)
 
     # ---------------------------------------------------------------------------- access
     @property
@@ -99,14 +104,15 @@ class Mapper:
         with self._lock:
             return 0 if self._map is None else self._map.nbytes()
 
-    def _params(self) -> GaussianParams:
+    def render_params(self) -> GaussianParams:
+        """The map as differentiable :class:`~mgslam.render.GaussianParams` (live parameters)."""
         gmap = self.gaussian_map
         return GaussianParams(means=gmap.means, log_scales=gmap.log_scales, quats_xyzw=gmap.quats_xyzw,
                               opacity_logits=gmap.opacity_logits, colors=gmap.colors(),
                               features=gmap.semantics)
 
     def _render(self, camera: Camera, world_from_cam: np.ndarray) -> RenderOutput:
-        return render(self._params(), camera, world_from_cam, background=self._background,
+        return render(self.render_params(), camera, world_from_cam, background=self._background,
                       backend=self.config.backend)
 
     def render_view(self, world_from_cam: np.ndarray, camera: Camera | None = None) -> RenderOutput:
@@ -139,17 +145,18 @@ class Mapper:
             if kf_id in self.keyframes:
                 raise ValueError(f"keyframe {kf_id} was already added to the mapper")
             keyframe = make_keyframe(kf_id, frame.rgb, frame.depth, frame.semantics, world_from_cam,
-                                     line_segments_px, self.camera, self.map_camera, self.config)
+                                     line_segments_px, self.camera, self._storage_camera, self.config)
+            cam = self.map_camera
+            targets = keyframe.targets(self.config, cam.width, cam.height)
             if self._map is None and self.config.scene_extent_m <= 0:
-                extent = estimate_scene_extent(keyframe.depth_m, self.map_camera)
+                extent = estimate_scene_extent(targets.depth_m.numpy(), cam)
                 self._map = GaussianMap(learning_rates(self.config), extent, SEMANTIC_DIM)
                 logger.info("mapping: scene extent %.2f m from keyframe %d", extent, kf_id)
             self.keyframes.add(keyframe)
-            targets = keyframe.targets(self.config)
             n_inserted = self._insert(keyframe.kf_id, targets)
             window = self.keyframes.window(kf_id, self.config.window_recent, self.config.window_random,
                                            self.generator)
-            stats = self._optimise(window, self.config.iters_per_keyframe, {kf_id: targets}, focus=kf_id)
+            stats = self._optimise(window, self.config.iters_per_keyframe, cam, {kf_id: targets}, focus=kf_id)
             stats.update(n_inserted=n_inserted, n_gaussians=len(self.gaussian_map))
             stats["ms"] = (time.perf_counter() - start) * 1e3
             return stats
@@ -163,14 +170,22 @@ class Mapper:
                 out = self._render(self.map_camera, keyframe.world_from_cam)
             alpha, rendered_depth = out.alpha, out.depth
         mask = uncovered_mask(targets.depth_m, alpha, rendered_depth, self.config)
-        rows = new_gaussians(targets.rgb, targets.depth_m, targets.semantic_code, mask, self.map_camera,
-                             keyframe.world_from_cam, self.config, self.generator, SEMANTIC_DIM)
+        cam = self.map_camera
+        _, normals, _ = backproject_depth(targets.depth_m.numpy(), cam.fx, cam.fy, cam.cx, cam.cy)
+        rows = new_gaussians(targets.rgb, targets.depth_m, targets.semantic_code, mask, cam,
+                             keyframe.world_from_cam, self.config, self.generator, SEMANTIC_DIM,
+                             normals_in_cam=torch.from_numpy(normals))
         gmap.append(rows, kf_id)
         return int(rows["means"].shape[0])
 
-    def _optimise(self, window: list[int], n_iters: int, targets: dict[int, KeyframeTargets],
-                  focus: int | None, densify_until: int | None = None) -> dict:
-        """``n_iters`` Adam steps over ``window``; ``focus`` gets ``current_fraction`` of the steps."""
+    def _optimise(self, window: list[int], n_iters: int, camera: Camera,
+                  targets: dict[int, KeyframeTargets] | None, focus: int | None,
+                  densify_until: int | None = None) -> dict:
+        """``n_iters`` Adam steps over ``window`` rendered through ``camera``.
+
+        ``focus`` gets ``current_fraction`` of the steps. ``targets`` caches loss targets by keyframe
+        (filled on the way); with ``None`` they are rebuilt at every step (bounded memory).
+        """
         cfg = self.config
         gmap = self.gaussian_map
         densify_until = n_iters if densify_until is None else densify_until
@@ -180,14 +195,16 @@ class Mapper:
         start = time.perf_counter()
         for it in range(n_iters):
             kf_id = self._pick_view(it, focus, others)
-            if kf_id not in targets:
-                targets[kf_id] = self.keyframes[kf_id].targets(cfg)
-            target = targets[kf_id]
-            out = self._render(self.map_camera, self.keyframes[kf_id].world_from_cam)
+            target = None if targets is None else targets.get(kf_id)
+            if target is None:
+                target = self.keyframes[kf_id].targets(cfg, camera.width, camera.height)
+                if targets is not None:
+                    targets[kf_id] = target
+            out = self._render(camera, self.keyframes[kf_id].world_from_cam)
             loss, parts = mapping_loss(out, target, cfg)
             gmap.zero_grad()
             loss.backward()
-            grad_stats.accumulate(out, self.map_camera.width, self.map_camera.height)
+            grad_stats.accumulate(out, camera.width, camera.height)
             gmap.step()
             if kf_id == focus or focus is None:
                 totals["loss"] = parts["loss"]
@@ -238,7 +255,7 @@ class Mapper:
 
     # -------------------------------------------------------------------------- refinement
     def refine(self, n_iters: int | None = None) -> dict:
-        """Final refinement over every keyframe (each visited in turn, in a shuffled order).
+        """Final refinement over every keyframe at ``refine_resolution_scale`` (shuffled round robin).
 
         Densification runs during the first half; the final prune uses ``prune_opacity``.
         """
@@ -249,7 +266,8 @@ class Mapper:
                 return {"iters": 0, "n_gaussians": len(self.gaussian_map), "ms": 0.0}
             start = time.perf_counter()
             order = [ids[i] for i in torch.randperm(len(ids), generator=self.generator).tolist()]
-            stats = self._optimise(order, n_iters, {}, focus=None, densify_until=n_iters // 2)
+            stats = self._optimise(order, n_iters, self.refine_camera, None, focus=None,
+                                   densify_until=n_iters // 2)
             stats.update(n_gaussians=len(self.gaussian_map), ms=(time.perf_counter() - start) * 1e3)
             return stats
 

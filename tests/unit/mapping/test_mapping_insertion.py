@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from mgslam.config.mapping import MappingConfig
-from mgslam.geometry import exp_se3, transform_points
+from mgslam.geometry import exp_se3, quat_xyzw_to_matrix, transform_points
 from mgslam.io.ply_gaussians import SH_C0
 from mgslam.mapping.insertion import new_gaussians, uncovered_mask
 from mgslam.ops.pointcloud import backproject_depth
@@ -89,3 +89,24 @@ def test_only_uncovered_pixels_receive_gaussians(rng, ratio):
     v = rows["means"][:, 1] / rows["means"][:, 2] * CAMERA.fy + CAMERA.cy
     assert torch.all((u > 39.5) & (u < 49.5) & (v > 19.5) & (v < 29.5))
     assert (rows["means"].shape[0] == 100) == (ratio == 1)
+
+
+def test_gaussians_are_flat_along_the_surface_normal(rng):
+    rgb, depth = scene(rng)
+    normals = rng.normal(size=(48, 64, 3))
+    normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+    normals[0] = 0.0  # unknown normal: isotropic
+    pose = exp_se3(np.array([0.1, -0.3, 0.2, 0.5, -0.1, 0.2]))
+    cfg = replace(MappingConfig(), downsample_ratio=1, depth_jitter=0.0, fill_invalid_depth=False)
+    rows = new_gaussians(rgb, depth, None, torch.ones(48, 64, dtype=torch.bool), CAMERA, pose, cfg,
+                         torch.Generator().manual_seed(0), normals_in_cam=torch.from_numpy(normals).float())
+    valid = depth.numpy() > 0
+    n_world = normals[valid] @ pose[:3, :3].T
+    axes = quat_xyzw_to_matrix(rows["quats_xyzw"].double().numpy())
+    known = np.abs(normals[valid]).sum(axis=1) > 0
+    cos = np.abs(np.einsum("ni,ni->n", axes[known, :, 2], n_world[known]))
+    np.testing.assert_allclose(cos, 1.0, atol=1e-5)
+    ratio = torch.exp(rows["log_scales"][:, 2] - rows["log_scales"][:, 0]).numpy()
+    np.testing.assert_allclose(ratio[known], cfg.init_flatness, rtol=1e-5)
+    np.testing.assert_allclose(ratio[~known], 1.0, rtol=1e-6)
+    np.testing.assert_allclose(axes[~known], np.broadcast_to(pose[:3, :3], axes[~known].shape), atol=1e-6)

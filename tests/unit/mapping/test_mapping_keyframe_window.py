@@ -27,15 +27,20 @@ def test_make_keyframe_at_half_resolution_draws_scaled_lines():
     labels = np.full((48, 64), 3, np.uint8)
     kf = make_keyframe(7, rgb, np.full((48, 64), 1.5, np.float32), labels, np.eye(4),
                        np.array([[0.0, 20.5, 63.0, 20.5]]), camera, half, MappingConfig())
-    assert kf.rgb.shape == (24, 32, 3) and kf.depth_m.shape == (24, 32) and kf.semantics.shape == (24, 32)
+    assert kf.size == (32, 24) and kf.depth_m.shape == (24, 32) and kf.semantics.shape == (24, 32)
     np.testing.assert_allclose(kf.rgb, rgb.reshape(24, 2, 32, 2, 3).mean(axis=(1, 3)), atol=0.51)
-    rows = np.nonzero(kf.lines.any(axis=1))[0]
-    assert rows.tolist() == [9, 10, 11]  # (20.5 + 0.5) * 0.5 - 0.5 = 10, three pixels wide
+    np.testing.assert_allclose(kf.segments_px, [[-0.25, 10.0, 31.25, 10.0]])
     targets = kf.targets(MappingConfig())
+    rows = np.nonzero((targets.pixel_weight > 1).any(dim=1).numpy())[0]
+    assert rows.tolist() == [9, 10, 11]  # (20.5 + 0.5) * 0.5 - 0.5 = 10, three pixels wide
     assert set(torch.unique(targets.pixel_weight).tolist()) == {1.0, 1.25}
     assert targets.semantic_code.shape == (24, 32, 3)
-    no_lines = kf.targets(replace(MappingConfig(), lambda_line=0.0))
-    assert no_lines.pixel_weight is None
+    assert kf.targets(replace(MappingConfig(), lambda_line=0.0)).pixel_weight is None
+    # Targets at another resolution are resized from the stored images.
+    quarter = kf.targets(MappingConfig(), 16, 12)
+    assert quarter.rgb.shape == (12, 16, 3) and quarter.depth_m.shape == (12, 16)
+    torch.testing.assert_close(quarter.depth_m, torch.full((12, 16), 1.5))
+    assert np.nonzero((quarter.pixel_weight > 1).any(dim=1).numpy())[0].tolist() == [4, 5, 6]
 
 
 def test_window_is_current_recent_and_random_older():

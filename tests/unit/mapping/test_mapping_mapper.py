@@ -81,3 +81,40 @@ def test_save_ply_and_stats(wall, tmp_path):
     assert mapper.map_nbytes() == mapper.gaussian_map.nbytes()
     with pytest.raises(ValueError, match="already added"):
         add(mapper, wall, 0, 0.0)
+
+
+def _psnr(out, rgb_uint8):
+    mse = float(((out.color.clamp(0, 1) - torch.from_numpy(rgb_uint8 / 255.0).float()) ** 2).mean())
+    return -10 * np.log10(mse)
+
+
+def test_wall_is_reconstructed_for_training_and_novel_views(wall):
+    config = replace(MappingConfig(), iters_per_keyframe=60, refine_iters=60)
+    mapper = Mapper(wall.camera, config, seed=0)
+    for kf_id, x in enumerate([0.0, 0.15, 0.3]):
+        add(mapper, wall, kf_id, x)
+    mapper.refine()
+    for x in (0.0, 0.15, 0.3):
+        out = mapper.render_view(wall.pose(x))
+        assert _psnr(out, wall.frame(0, wall.pose(x)).rgb) >= 30.0
+        depth = (out.depth / out.alpha.clamp_min(1e-6))[out.alpha > 0.5]
+        assert float((depth - wall.wall_z_m).abs().mean()) < 0.01
+    novel = wall.pose(0.08, 0.03)
+    assert _psnr(mapper.render_view(novel), wall.frame(0, novel).rgb) >= 28.0
+
+
+@pytest.mark.shared_data
+def test_icl_office_training_views_reach_25db_at_160x120(shared_sequence):
+    from mgslam.datasets import open_sequence
+
+    sequence = open_sequence(shared_sequence("icl_office_kt0"))
+    config = replace(MappingConfig(), resolution_scale=0.25, iters_per_keyframe=40)
+    mapper = Mapper(sequence.camera, config, seed=0)
+    frames = [sequence[i] for i in (0, 10, 20)]
+    for frame in frames:
+        mapper.add_keyframe(frame.index, frame, frame.world_from_cam)
+    for frame in frames:
+        cam = mapper.map_camera
+        target = mapper.keyframes[frame.index].targets(config, cam.width, cam.height)
+        out = mapper.render_view(frame.world_from_cam, mapper.map_camera)
+        assert _psnr(out, np.round(target.rgb.numpy() * 255)) >= 25.0, frame.index
