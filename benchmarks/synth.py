@@ -1,14 +1,15 @@
 """Benchmark of the synthetic data set generator (``mgslam synth``): time per stage and in total.
 
 Generates the ``room`` preset (default 300 frames at 640x480, depth noise on, 8 held-out views)
-into a temporary folder, once with the default worker threads (frames rendered, degraded and
-written as PNG, compression level 1, by 2 threads in parallel) and once single-threaded (the
-baseline: the same work in the calling thread; the ray caster still uses every core), in the same
-process. The target is at most 60 s for the whole data set on this 2-core machine, files
-included. Per stage: the total over frames of the stage's own wall time (in threaded mode stages
-of different frames overlap, so they add up to more than the elapsed time) and the median per
-frame. The CPU time of the process (all threads) is reported beside the wall time: it stays
-meaningful when other jobs share the machine, and CPU / 2 is what two idle cores would need.
+into a temporary folder, once with the default 2 writer threads (frames are rendered in the
+calling thread, the ray caster using every core, while the pool encodes and writes the PNGs,
+compression level 1) and once with the single-threaded writer (the baseline: PNGs written
+inline after each frame), in the same process. The target is at most 60 s for the whole data
+set on this 2-core machine, files included. Per stage: the total over frames of the stage's own
+wall time (with writer threads, writing overlaps rendering, so the stages add up to more than
+the elapsed time) and the median per frame. The CPU time of the process (all threads) is
+reported beside the wall time: it stays meaningful when other jobs share the machine, and
+CPU / 2 is what two idle cores would need.
 
 The machine may be shared: the load average before and after is recorded; with ``--repeats N``
 the median over repeats is reported. Prints a table and writes benchmarks/results/synth.json.
@@ -51,7 +52,7 @@ def _run(config: SynthConfig) -> dict:
         size_mb = sum(p.stat().st_size for p in (Path(tmp) / "room").rglob("*") if p.is_file()) / 1e6
     stages = timer.summary()
     return {
-        "workers": config.workers,
+        "write_threads": config.write_threads,
         "wall_s": wall,
         "cpu_s": cpu,
         "frames": summary.frames,
@@ -78,7 +79,7 @@ def main() -> None:
     runs = {"threaded": [], "single": []}
     for _ in range(args.repeats):
         runs["threaded"].append(_run(base))
-        runs["single"].append(_run(SynthConfig(**{**base.__dict__, "workers": 0})))
+        runs["single"].append(_run(SynthConfig(**{**base.__dict__, "write_threads": 0})))
     load_after = os.getloadavg()
 
     def median(mode: str, key: str) -> float:

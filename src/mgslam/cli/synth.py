@@ -45,11 +45,11 @@ def add_synthesis_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--heldout", type=int, default=8, metavar="N", help="held-out views (default: 8)")
     parser.add_argument(
-        "--workers",
+        "--write-threads",
         type=int,
         default=2,
         metavar="N",
-        help="render/write threads; 0 = single-threaded (default: 2)",
+        help="threads writing PNGs while frames render; 0 = write inline (default: 2)",
     )
 
 
@@ -64,7 +64,7 @@ def config_from_args(args: argparse.Namespace, preset: str, seed: int):
         height=args.height,
         noise=args.noise,
         heldout_views=args.heldout,
-        workers=args.workers,
+        write_threads=args.write_threads,
     )
 
 

@@ -59,9 +59,7 @@ class SynthConfig:
     blur_sigma_px: float = doc_field(
         0.6, "Gaussian blur of the colour images (a lens is never perfectly sharp)"
     )
-    workers: int = doc_field(
-        2, "threads that render, add noise and write frames in parallel; 0 = all in the calling thread"
-    )
+    write_threads: int = doc_field(2, "threads encoding and writing the PNGs while frames render; 0 = inline")
     png_compression: int = doc_field(1, "PNG compression level 0..9 (1 = fast)")
 
     def __post_init__(self) -> None:
@@ -75,5 +73,5 @@ class SynthConfig:
         check(self.heldout_views >= 0, name, "heldout_views", "must be >= 0")
         size = self.texture_size_px
         check(size >= 64 and size & (size - 1) == 0, name, "texture_size_px", "must be a power of two >= 64")
-        check(self.workers >= 0, name, "workers", "must be >= 0")
+        check(self.write_threads >= 0, name, "write_threads", "must be >= 0")
         check(0 <= self.png_compression <= 9, name, "png_compression", "must lie in 0..9")

@@ -2,7 +2,7 @@
 
 Random streams (all from ``config.seed``): ``[seed, 0]`` the scene, ``[seed, 1]`` the camera path,
 ``[seed, 2]`` the held-out views, ``[seed, 3, i]`` the depth noise of frame i, so the output is
-byte-identical for a seed whatever the number of worker threads.
+byte-identical for a seed whatever the number of writer threads.
 """
 
 from __future__ import annotations
@@ -11,8 +11,9 @@ import json
 import logging
 import shutil
 import time
+from collections import deque
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -64,11 +65,10 @@ class _FrameResult:
     floor_cells: np.ndarray
     material_counts: np.ndarray
     orb: int | None
-    timings_ms: dict[str, float]
 
 
 class _FrameJob:
-    """Renders, degrades and writes one frame; shared by the worker threads (no mutable state)."""
+    """Renders and degrades a frame (calling thread) and writes its PNGs (any thread)."""
 
     def __init__(self, config: SynthConfig, scene: Scene, renderer: Renderer, grid: FloorGrid, folder: Path):
         self.config, self.scene, self.renderer, self.grid, self.folder = config, scene, renderer, grid, folder
@@ -76,40 +76,34 @@ class _FrameJob:
         v, u = np.mgrid[0 : cam.height : 2, 0 : cam.width : 2].astype(np.float32)
         self._sub_dirs = np.stack([(u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, np.ones_like(u)], -1)
 
-    def __call__(self, index: int, manhattan_from_cam: np.ndarray, noisy: bool, stats: bool) -> _FrameResult:
-        timings = {}
+    def render(
+        self, index: int, manhattan_from_cam: np.ndarray, noisy: bool, stats: bool, timer: StageTimer
+    ) -> tuple[_FrameResult, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """The frame's statistics and its ``(rgb, depth_m, semantics)`` images."""
+        with timer.stage("render"):
+            view = self.renderer.render(manhattan_from_cam)
+        with timer.stage("noise"):
+            depth = view.depth_m
+            if noisy:
+                rng = np.random.default_rng([self.config.seed, 3, index])
+                depth = add_depth_noise(depth, self.renderer.camera.fx, self.config.depth_noise, rng)
+        with timer.stage("stats"):
+            n_materials = len(self.scene.materials) + 1
+            result = _FrameResult(np.zeros(0, np.int64), np.zeros(n_materials, np.int64), None)
+            if stats:
+                result.floor_cells = self.grid.cells(self._floor_xy(view, manhattan_from_cam))
+                result.material_counts = np.bincount(view.material.ravel() + 1, minlength=n_materials)
+                result.orb = orb_keypoints(view.rgb) if index % ORB_EVERY == 0 else None
+        return result, (view.rgb, depth, view.semantics)
+
+    def write(self, index: int, images: tuple[np.ndarray, np.ndarray, np.ndarray]) -> float:
+        """Writes the PNGs of one frame; returns the milliseconds it took."""
         start = time.perf_counter()
-        view = self.renderer.render(manhattan_from_cam)
-        timings["render"] = (time.perf_counter() - start) * 1e3
-        start = time.perf_counter()
-        depth = view.depth_m
-        if noisy:
-            rng = np.random.default_rng([self.config.seed, 3, index])
-            depth = add_depth_noise(depth, self.renderer.camera.fx, self.config.depth_noise, rng)
-        timings["noise"] = (time.perf_counter() - start) * 1e3
-        start = time.perf_counter()
+        rgb, depth, semantics = images
         write_frame_images(
-            self.folder,
-            index,
-            view.rgb,
-            depth,
-            view.semantics,
-            self.config.depth_scale,
-            self.config.png_compression,
+            self.folder, index, rgb, depth, semantics, self.config.depth_scale, self.config.png_compression
         )
-        timings["write"] = (time.perf_counter() - start) * 1e3
-        start = time.perf_counter()
-        result = _FrameResult(
-            np.zeros(0, np.int64), np.zeros(len(self.scene.materials) + 1, np.int64), None, timings
-        )
-        if stats:
-            result.floor_cells = self.grid.cells(self._floor_xy(view, manhattan_from_cam))
-            result.material_counts = np.bincount(
-                view.material.ravel() + 1, minlength=len(self.scene.materials) + 1
-            )
-            result.orb = orb_keypoints(view.rgb) if index % ORB_EVERY == 0 else None
-        timings["stats"] = (time.perf_counter() - start) * 1e3
-        return result
+        return (time.perf_counter() - start) * 1e3
 
     def _floor_xy(self, view: View, manhattan_from_cam: np.ndarray) -> np.ndarray:
         """Manhattan x, y of the floor pixels (every second row and column)."""
@@ -124,27 +118,33 @@ def _run_frames(
     poses: np.ndarray,
     noisy: bool,
     stats: bool,
-    workers: int,
+    write_threads: int,
     progress: Callable[[int, int], None] | None,
     timer: StageTimer,
 ) -> list[_FrameResult]:
+    """Renders every pose in the calling thread (the ray caster uses all cores) while a pool of
+    ``write_threads`` encodes and writes the PNGs (cv2 releases the GIL); 0 writes inline."""
     results = []
-
-    def collect(result: _FrameResult) -> None:
-        for name, ms in result.timings_ms.items():
-            timer.add(name, ms)
-        results.append(result)
-        if progress is not None:
-            progress(len(results), len(poses))
-
-    if workers == 0:
+    if write_threads == 0:
         for i, pose in enumerate(poses):
-            collect(job(i, pose, noisy, stats))
-    else:
-        with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="synth") as pool:
-            futures = [pool.submit(job, i, pose, noisy, stats) for i, pose in enumerate(poses)]
-            for future in futures:
-                collect(future.result())
+            result, images = job.render(i, pose, noisy, stats, timer)
+            timer.add("write", job.write(i, images))
+            results.append(result)
+            if progress is not None:
+                progress(len(results), len(poses))
+        return results
+    pending: deque[Future] = deque()
+    with ThreadPoolExecutor(max_workers=write_threads, thread_name_prefix="synth-write") as pool:
+        for i, pose in enumerate(poses):
+            result, images = job.render(i, pose, noisy, stats, timer)
+            pending.append(pool.submit(job.write, i, images))
+            while len(pending) > 2 * write_threads:  # bounded memory when writing lags behind
+                timer.add("write", pending.popleft().result())
+            results.append(result)
+            if progress is not None:
+                progress(len(results), len(poses))
+        while pending:
+            timer.add("write", pending.popleft().result())
     return results
 
 
@@ -231,7 +231,7 @@ def synthesize(
     Args:
         progress: called with ``(frames done, frames in total)`` after each trajectory frame.
         timer: collects per-stage timings (``scene``, ``path``, ``lighting``, ``render``, ``noise``,
-            ``write``, ``stats``, ``heldout``, ``files``).
+            ``stats``, ``write`` (in the writer threads), ``heldout``, ``files``).
 
     Raises:
         ConfigError: for an unknown preset; DatasetError: when ``out_dir`` may not be replaced.
@@ -267,13 +267,15 @@ def _generate(
             scene,
             camera,
             config.shadows,
-            threads=1 if config.workers else 0,
+            threads=1 if config.write_threads else 0,
             blur_sigma_px=config.blur_sigma_px,
         )
     grid = FloorGrid(scene)
     make_frame_folders(staging)
     job = _FrameJob(config, scene, renderer, grid, staging)
-    results = _run_frames(job, path.manhattan_from_cam, config.noise, True, config.workers, progress, timer)
+    results = _run_frames(
+        job, path.manhattan_from_cam, config.noise, True, config.write_threads, progress, timer
+    )
 
     with timer.stage("heldout"):
         heldout = _select_heldout(config, scene, free, renderer, path.manhattan_from_cam[:, :3, 3])
@@ -285,7 +287,7 @@ def _generate(
         if len(heldout):
             make_frame_folders(heldout_folder)
             heldout_job = _FrameJob(config, scene, renderer, grid, heldout_folder)
-            _run_frames(heldout_job, heldout, False, False, config.workers, None, StageTimer())
+            _run_frames(heldout_job, heldout, False, False, config.write_threads, None, StageTimer())
     summary = _summary(config, scene, path.length_m, grid, results, len(heldout))
     with timer.stage("files"):
         title = f"synthetic {config.preset} seed {config.seed} (mgslam synth)"
