@@ -1,10 +1,14 @@
 // Tile rasteriser: front-to-back blending (forward) and the 3DGS reverse traversal (backward).
 //
-// One OpenMP task per 16x16 tile. A tile gathers its depth-sorted Gaussians into structure-of-
-// arrays scratch, then walks them; each Gaussian touches only the tile rows its alpha >= 1/255
-// ellipse reaches, and a row is one 16-lane vector (one AVX-512 register, two AVX2 registers).
-// The kernels are compiled twice, for AVX2 (the x86-64-v3 baseline) and for AVX-512 with 512-bit
-// vectors, and the wider one is chosen at run time when the CPU has it.
+// One OpenMP task per 16x16 tile (dynamic schedule). A tile gathers its depth-sorted Gaussians into
+// structure-of-arrays scratch; a Gaussian only visits the tile rows its alpha >= 1/255 ellipse
+// reaches, and a row is one 16-lane vector (one AVX-512 register, two AVX2 registers).
+//   forward:  pixel-row outer, the row's state in registers, two rows per pass on AVX-512;
+//   backward: Gaussian outer from the last contributor down, recomputing the transmittance by
+//             division; each (tile, Gaussian) writes its summed gradient to its own slot of a
+//             buffer that each Gaussian then reduces in slot order (no atomics, bitwise
+//             reproducible for any thread count).
+// The kernels are compiled twice (simd.h) and the wider one is chosen at run time.
 #include <omp.h>
 
 #include <algorithm>
