@@ -246,17 +246,7 @@ OptimStats local_bundle_adjustment(const Settings& s, const std::vector<Block>& 
       p.active[i] = ev.valid && ev.chi2 <= chi2_threshold(s, b);
     }
   }
-  std::vector<uint8_t> ok(n_owners, 1), seen(n_owners, 0);
-  for (size_t i = 0; i < blocks.size(); ++i) {
-    if (!candidate[i]) continue;
-    seen[blocks[i].owner] = 1;
-    if (!p.active[i]) ok[blocks[i].owner] = 0;
-  }
-  for (int o = 0; o < n_owners; ++o) {
-    owner_inlier[o] = seen[o] && ok[o];
-    st.n_inliers += owner_inlier[o];
-    st.n_outliers += seen[o] && !ok[o];
-  }
+  report_owners(blocks, candidate, p.active, n_owners, owner_inlier, st);
   return st;
 }
 

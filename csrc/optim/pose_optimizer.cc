@@ -84,17 +84,7 @@ OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, co
     }
     if (n_active < 3) break;
   }
-  std::vector<uint8_t> ok(n_owners, 1), seen(n_owners, 0);
-  for (size_t i = 0; i < blocks.size(); ++i) {
-    if (!candidate[i]) continue;
-    seen[blocks[i].owner] = 1;
-    if (!active[i]) ok[blocks[i].owner] = 0;
-  }
-  for (int o = 0; o < n_owners; ++o) {
-    owner_inlier[o] = seen[o] && ok[o];
-    st.n_inliers += owner_inlier[o];
-    st.n_outliers += seen[o] && !ok[o];
-  }
+  report_owners(blocks, candidate, active, n_owners, owner_inlier, st);
   return st;
 }
 

@@ -135,6 +135,7 @@ inline void linearize_block(const Settings& s, const Block& b, const Mat3& R, co
   }
 }
 
+
 struct OptimStats {
   int iterations = 0;        // LM iterations run (accepted or not)
   double initial_cost = 0.0; // robust cost of the first evaluation
@@ -143,9 +144,25 @@ struct OptimStats {
   int n_outliers = 0;
 };
 
-// Per-owner flags: in, nonzero = use the owner's blocks; out, 1 = every valid block of the owner
-// passed its chi-square test in the last classification (an owner whose blocks were all invalid,
-// e.g. behind the camera, is an outlier).
+// Per-owner flags: in, nonzero = use the owner's blocks; out, 1 = at least one block of the owner
+// passed its chi-square test in the last classification (a line whose 3D block fails on bad depth
+// keeps its 2D block; each block is gated on its own inside the solver). An owner none of whose
+// blocks passed (e.g. behind the camera) is an outlier.
+inline void report_owners(const std::vector<Block>& blocks, const std::vector<uint8_t>& candidate,
+                          const std::vector<uint8_t>& active, int n_owners, uint8_t* owner_inlier,
+                          OptimStats& st) {
+  std::vector<uint8_t> any_ok(n_owners, 0), seen(n_owners, 0);
+  for (size_t i = 0; i < blocks.size(); ++i) {
+    if (!candidate[i]) continue;
+    seen[blocks[i].owner] = 1;
+    if (active[i]) any_ok[blocks[i].owner] = 1;
+  }
+  for (int o = 0; o < n_owners; ++o) {
+    owner_inlier[o] = seen[o] && any_ok[o];
+    st.n_inliers += owner_inlier[o];
+    st.n_outliers += seen[o] && !any_ok[o];
+  }
+}
 
 // Pose-only optimisation (landmarks fixed); R, t = cam_from_world, in/out.
 OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, const Vec3* lms, Mat3& R, Vec3& t,

@@ -192,7 +192,8 @@ def optimize_pose(
         point_use, line_use: optional N / M flags, 0 = leave the observation out.
 
     Returns:
-        ``(cam_from_world, result)``: the optimised 4×4 pose and inlier flags (bool, N and M).
+        ``(cam_from_world, result)``: the optimised 4×4 pose and inlier flags (bool, N and M; a
+        line is an inlier when its 2D or its 3D block passes, each block being gated on its own).
     """
     pose = np.ascontiguousarray(cam_from_world, dtype=np.float64).copy()
     if pose.shape != (4, 4):

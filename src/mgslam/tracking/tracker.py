@@ -744,8 +744,19 @@ class Tracker:
         visible &= (uv[:, 1] <= self.camera.height - 1) & (dist >= 0.8 * min_d) & (dist <= 1.2 * max_d)
         visible &= view_cos >= 0.5
         vis = np.flatnonzero(visible)
+        # Lines: visible when both endpoints are in front and the midpoint is in the image.
+        (luv0, lz0), (luv1, lz1) = (
+            project_points(lgeometry[:, :3], cur.cam_from_world, self.camera),
+            project_points(lgeometry[:, 3:], cur.cam_from_world, self.camera),
+        )
+        lmid = 0.5 * (luv0 + luv1)
+        lvisible = (lz0 > 0) & (lz1 > 0) & (lmid[:, 0] >= 0) & (lmid[:, 0] <= self.camera.width - 1)
+        lvisible &= (lmid[:, 1] >= 0) & (lmid[:, 1] <= self.camera.height - 1)
         with self.map.lock:
             table.n_visible[lms[vis]] += 1
+            table.n_visible[cur.point_lm[cur.point_lm >= 0]] += 1
+            ltable.n_visible[llms[lvisible]] += 1
+            ltable.n_visible[cur.line_lm[cur.line_lm >= 0]] += 1
         octave = np.ceil(
             np.log(np.maximum(max_d[vis], 1e-9) / np.maximum(dist[vis], 1e-9)) / np.log(scale_factors[1])
         )
@@ -763,20 +774,20 @@ class Tracker:
         cur.point_lm[m.index_b[free]] = lms[vis[m.index_a[free]]]
         keep = cur.point_lm[cur.vo_index] < 0  # a landmark replaces a temporary point
         cur.vo_index, cur.vo_in_world = cur.vo_index[keep], cur.vo_in_world[keep]
-        if len(llms):
+        if lvisible.any():
             ml = search_lines_by_projection(
                 cur.features.lines,
-                lgeometry,
-                ldesc,
+                lgeometry[lvisible],
+                ldesc[lvisible],
                 cur.cam_from_world,
                 self.camera,
                 c.line_radius_px,
                 config=c.features.matching,
             )
             lfree = cur.line_lm[ml.index_b] < 0
-            cur.line_lm[ml.index_b[lfree]] = llms[ml.index_a[lfree]]
+            cur.line_lm[ml.index_b[lfree]] = llms[np.flatnonzero(lvisible)[ml.index_a[lfree]]]
         n_p, n_l = self._optimise(cur, cur.cam_from_world)
         with self.map.lock:
-            found = cur.point_lm[cur.point_lm >= 0]
-            table.n_found[found] += 1
+            table.n_found[cur.point_lm[cur.point_lm >= 0]] += 1
+            ltable.n_found[cur.line_lm[cur.line_lm >= 0]] += 1
         return n_p, n_l
