@@ -290,6 +290,8 @@ class Tracker:
 
     def _unusable(self, frame: Frame) -> str | None:
         """Why a frame cannot be tracked (None if it can); checked on a 1/16 subsample."""
+        if frame.depth is None or frame.rgb is None:
+            return "no depth" if frame.depth is None else "no colour image"
         depth = np.asarray(frame.depth)[::4, ::4]
         grey = np.asarray(frame.rgb)[::4, ::4, 1]
         if depth.size == 0 or grey.size == 0:

@@ -87,3 +87,15 @@ def test_distorted_camera_is_rejected():
     camera = Camera(500.0, 500.0, 319.5, 239.5, 640, 480, distortion=(0.1, 0.0, 0.0, 0.0))
     with pytest.raises(ConfigError, match="undistort"):
         Tracker(camera)
+
+
+def test_relocalises_after_a_jump(icl):
+    # Frames 0..14, then frame 30: too far from the last tracked frame for the motion model or
+    # the reference keyframe, so the tracker must relocalise against its keyframes.
+    frames = [icl[i] for i in range(15)] + [icl[30], icl[31]]
+    with Tracker(icl.camera, tracking_preset("fast")) as tracker:
+        results = [tracker.track(f) for f in frames]
+        timestamps, poses, _ = tracker.trajectory()
+    assert results[-2].state == STATE_OK and results[-1].state == STATE_OK
+    assert results[-2].n_point_inliers >= 50
+    assert _ate_m(icl, timestamps, poses) < 0.01
