@@ -12,6 +12,7 @@ namespace nb = nanobind;
 void bind_pointcloud(nb::module_& m);
 void bind_optim(nb::module_& m);
 void bind_raster(nb::module_& m);
+void bind_synth(nb::module_& m);
 namespace mgslam::raster { std::string simd_path(); }
 
 static std::map<std::string, std::string> build_info() {
@@ -37,4 +38,5 @@ NB_MODULE(_core, m) {
   bind_pointcloud(m);
   bind_optim(m);
   bind_raster(m);
+  bind_synth(m);
 }

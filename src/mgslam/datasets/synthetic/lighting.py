@@ -2,9 +2,10 @@
 
 Diffuse lighting does not depend on the viewpoint, so it is evaluated once per scene on a grid of
 ``cell_m`` spacing over each quad (ambient by orientation, plus two point lights per room with
-distance falloff and shadows from occlusion rays) and looked up bilinearly per pixel. Grid
-samples under furniture or inside corners come out shadowed, which darkens contacts slightly,
-as ambient occlusion does.
+distance falloff and shadows from occlusion rays) and looked up bilinearly per pixel
+(:mod:`mgslam.ops.shading`; quad q is triangles 2q and 2q+1, its grid runs along a = c0 → c1
+and b = c0 → c3, row-major in b). Grid samples under furniture or inside corners come out
+shadowed, which darkens contacts slightly, as ambient occlusion does.
 """
 
 from __future__ import annotations
@@ -20,19 +21,6 @@ AMBIENT = 0.26
 FILL = 0.16
 FILL_DIRECTION = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
 SHADOW_BIAS_M = 2e-3
-
-
-def quad_coords(prim: np.ndarray, bary: np.ndarray) -> np.ndarray:
-    """Position ``(a, b)`` in 0..1 inside the quad of triangles ``prim`` from their barycentrics.
-
-    Quad q consists of triangles 2q = (c0, c1, c2) and 2q+1 = (c0, c2, c3); a runs c0 → c1, b runs
-    c0 → c3. Returns …×2 float32.
-    """
-    w1, w2 = bary[..., 0], bary[..., 1]
-    odd = (prim & 1).astype(bool)
-    a = np.where(odd, w1, w1 + w2)
-    b = np.where(odd, w1 + w2, w2)
-    return np.stack([a, b], axis=-1).astype(np.float32)
 
 
 class Lightmap:
@@ -65,9 +53,6 @@ class Lightmap:
         self.irradiance = self._irradiance(points, normals, rooms, lights_m, raycaster, threads).astype(
             np.float32
         )
-        self._n_a32, self._n_b32 = self.n_a.astype(np.int32), self.n_b.astype(np.int32)
-        self._offset32 = self.offset.astype(np.int32)
-        self._cells_a, self._cells_b = (self.n_a - 1).astype(np.float32), (self.n_b - 1).astype(np.float32)
 
     @staticmethod
     def _irradiance(points, normals, rooms, lights_m, raycaster, threads) -> np.ndarray:
@@ -88,17 +73,3 @@ class Lightmap:
             contrib[lit[occluded]] = 0.0
             shade = shade + contrib
         return shade
-
-    def sample(self, quad: np.ndarray, ab: np.ndarray) -> np.ndarray:
-        """Bilinear irradiance (N float32) at quad-local coordinates ``ab`` (N×2) of quads ``quad``."""
-        fa = np.clip(ab[:, 0], 0, 1) * self._cells_a[quad]
-        fb = np.clip(ab[:, 1], 0, 1) * self._cells_b[quad]
-        n_a = self._n_a32[quad]
-        ia = np.minimum(fa.astype(np.int32), n_a - 2)
-        ib = np.minimum(fb.astype(np.int32), self._n_b32[quad] - 2)
-        ta, tb = fa - ia.astype(np.float32), fb - ib.astype(np.float32)
-        base = self._offset32[quad] + ib * n_a + ia
-        grid = self.irradiance
-        low = grid[base] * (1 - ta) + grid[base + 1] * ta
-        high = grid[base + n_a] * (1 - ta) + grid[base + n_a + 1] * ta
-        return low * (1 - tb) + high * tb

@@ -15,8 +15,9 @@ import numpy as np
 import open3d as o3d
 
 from mgslam.datasets.synthetic.atlas import TextureAtlas
-from mgslam.datasets.synthetic.lighting import Lightmap, quad_coords
+from mgslam.datasets.synthetic.lighting import Lightmap
 from mgslam.datasets.synthetic.scene import Scene
+from mgslam.ops.shading import ShadingTables, shade_textured
 from mgslam.types import Camera
 
 EXPOSURE = 1.05
@@ -57,19 +58,30 @@ class Renderer:
             o3d.core.Tensor(mesh.vertices_m.astype(np.float32)),
             o3d.core.Tensor(mesh.triangles.astype(np.uint32)),
         )
-        # Build the ray-casting structure now: worker threads then only read it.
+        # Build the ray-casting structure once, now (later casts, from any thread, only read it).
         self._raycaster.cast_rays(o3d.core.Tensor(np.array([[0, 0, 1, 0, 0, 1]], np.float32)))
         self.camera = camera
         self.threads = threads
         self.blur_sigma_px = blur_sigma_px
-        self.atlas = TextureAtlas(scene.materials)
-        self.lightmap = Lightmap(mesh, scene.lights_m, self._raycaster if shadows else None, threads=threads)
+        atlas = TextureAtlas(scene.materials)
+        lightmap = Lightmap(mesh, scene.lights_m, self._raycaster if shadows else None, threads=threads)
+        corners = mesh.corner_uvs * atlas.texel_scale(mesh.materials)[:, None, :]
+        edges = (corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        self.tables = ShadingTables(
+            face_texel=np.stack([e[:, c] for c in (0, 1) for e in edges], axis=1),
+            face_material=mesh.materials,
+            texels=atlas.texels,
+            level_start=atlas.level_start,
+            level_side=atlas.level_side,
+            level_scale=atlas.level_scale,
+            last_level=atlas.last_level,
+            irradiance=lightmap.irradiance,
+            quad_offset=lightmap.offset,
+            quad_na=lightmap.n_a,
+            quad_nb=lightmap.n_b,
+        )
         self._labels = mesh.labels
         self._materials = mesh.materials
-        corners = mesh.corner_uvs * self.atlas.texel_scale(mesh.materials)[:, None, :]
-        # Texel coordinates as c0 + w1 (c1 - c0) + w2 (c2 - c0): six 1-D per-face tables (fast gathers).
-        edges = (corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-        self._texel_tables = [np.ascontiguousarray(e[:, c], np.float32) for c in (0, 1) for e in edges]
         v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float32)
         self._dirs_cam = np.stack(
             [(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, np.ones_like(u)], axis=-1
@@ -77,7 +89,7 @@ class Renderer:
 
     def cast(self, manhattan_from_cam: np.ndarray) -> dict[str, np.ndarray]:
         """Raw ray-cast results for one pose: ``origin``, ``dirs`` (H×W×3, unit z in the camera),
-        ``t`` (H×W z-depth, 0 = miss), ``prim`` (H×W int64, -1 = miss) and ``bary`` (H×W×2)."""
+        ``t`` (H×W z-depth, 0 = miss), ``prim`` (H×W int32, -1 = miss) and ``bary`` (H×W×2)."""
         rotation = manhattan_from_cam[:3, :3].astype(np.float32)
         origin = manhattan_from_cam[:3, 3].astype(np.float32)
         dirs = self._dirs_cam @ rotation.T
@@ -87,7 +99,7 @@ class Renderer:
         )
         t = hits["t_hit"].numpy()
         miss = ~np.isfinite(t)
-        prim = hits["primitive_ids"].numpy().astype(np.int64)
+        prim = hits["primitive_ids"].numpy().astype(np.int32)
         prim[miss] = -1
         return {
             "origin": origin,
@@ -103,19 +115,10 @@ class Renderer:
         prim, t, bary = hits["prim"], hits["t"], hits["bary"]
         hit = prim >= 0
         face = np.where(hit, prim, 0)
-        w1, w2 = bary[..., 0], bary[..., 1]
-        x0, x1, x2, y0, y1, y2 = (table[face] for table in self._texel_tables)
-        texel = np.stack([x0 + w1 * x1 + w2 * x2, y0 + w1 * y1 + w2 * y2], axis=-1)
-        quad = face >> 1
-        lod = self.atlas.lod(texel, np.where(hit, quad, -1))
-        material = self._materials[face]
-        n = t.size
-        red, green, blue = self.atlas.sample(material.reshape(n), texel.reshape(n, 2), lod.reshape(n))
-        irradiance = self.lightmap.sample(quad.reshape(n), quad_coords(face, bary).reshape(n, 2))
-        gain = np.where(hit.reshape(n), irradiance * np.float32(EXPOSURE / 256.0), 0.0).astype(np.float32)
-        rgb = np.stack([red * gain, green * gain, blue * gain], axis=-1).reshape(*t.shape, 3)
+        rgb = shade_textured(self.tables, prim, bary, EXPOSURE / 256.0)
         if self.blur_sigma_px > 0:
             rgb = cv2.GaussianBlur(rgb, (0, 0), self.blur_sigma_px)
+        material = self._materials[face]
         return View(
             rgb=np.clip(rgb + 0.5, 0, 255).astype(np.uint8),
             depth_m=t,
