@@ -114,8 +114,9 @@ class MappingWorker:
             full = self.mapper.config.iters_per_keyframe
             iters = max(self.min_realtime_iters, full // (1 + self.backlog))
         start = time.perf_counter()
+        extra = {} if iters is None else {"n_iters": iters}
         stats = self.mapper.add_keyframe(
-            message.kf_id, message.frame, message.world_from_cam, message.line_segments_px, n_iters=iters
+            message.kf_id, message.frame, message.world_from_cam, message.line_segments_px, **extra
         )
         stats = dict(stats, kf_id=message.kf_id, wall_ms=(time.perf_counter() - start) * 1e3)
         self._stats.append(stats)
