@@ -64,6 +64,14 @@ nb::dict stats_dict(const OptimStats& st) {
   return d;
 }
 
+// Appends a point's reprojection block and, when its stereo coordinate u_r >= 0, its depth block.
+void add_point_blocks(std::vector<Block>& blocks, int32_t cam, int32_t lm, const double* obs, double info,
+                      int32_t owner) {
+  if (!(info > 0.0)) return;
+  blocks.push_back(Block{BlockKind::kPoint, cam, lm, lm, obs, info, owner});
+  if (obs[2] >= 0.0) blocks.push_back(Block{BlockKind::kPointDepth, cam, lm, lm, obs, info, owner});
+}
+
 // Appends the blocks of the line observations: a 2D block where the 2D row is finite, a 3D block
 // where the 3D row is finite. lm_of_line(i) gives the landmark index of endpoint P (Q = P + 1).
 template <typename LmOf, typename CamOf>
@@ -98,7 +106,7 @@ void bind_optim(nb::module_& m) {
           "bf", [](const Settings& s) { return s.k.bf; }, [](Settings& s, double v) { s.k.bf = v; })
       .def_rw("beta", &Settings::beta)
       .def_rw("chi2_mono", &Settings::chi2_mono)
-      .def_rw("chi2_stereo", &Settings::chi2_stereo)
+      .def_rw("chi2_depth", &Settings::chi2_depth)
       .def_rw("chi2_line", &Settings::chi2_line)
       .def_rw("min_depth_m", &Settings::min_depth_m)
       .def_rw("rounds", &Settings::rounds)
@@ -125,11 +133,10 @@ void bind_optim(nb::module_& m) {
         for (int64_t i = 0; i < n; ++i) lms[i] = Vec3(points_in_world.data() + 3 * i);
         for (int64_t i = 0; i < 2 * l; ++i) lms[n + i] = Vec3(lines_in_world.data() + 3 * i);
         std::vector<Block> blocks;
-        blocks.reserve(n + 2 * l);
+        blocks.reserve(2 * n + 2 * l);
         for (int64_t i = 0; i < n; ++i)
-          if (point_info(i) > 0.0)
-            blocks.push_back(Block{BlockKind::kPoint, 0, static_cast<int32_t>(i), static_cast<int32_t>(i),
-                                   point_obs.data() + 3 * i, point_info(i), static_cast<int32_t>(i)});
+          add_point_blocks(blocks, 0, static_cast<int32_t>(i), point_obs.data() + 3 * i, point_info(i),
+                           static_cast<int32_t>(i));
         add_line_blocks(
             blocks, l, line_obs_2d.data(), line_info_2d.data(), line_obs_3d.data(), line_info_3d.data(),
             static_cast<int>(n), [n](int64_t i) { return static_cast<int>(n + 2 * i); }, [](int64_t) { return 0; });
@@ -184,11 +191,10 @@ void bind_optim(nb::module_& m) {
         for (int64_t i = 0; i < n; ++i) lms[i] = Vec3(points_in_world.data() + 3 * i);
         for (int64_t i = 0; i < 2 * l; ++i) lms[n + i] = Vec3(lines_in_world.data() + 3 * i);
         std::vector<Block> blocks;
-        blocks.reserve(po + 2 * lo);
+        blocks.reserve(2 * po + 2 * lo);
         for (int64_t i = 0; i < po; ++i)
-          if (point_info(i) > 0.0)
-            blocks.push_back(Block{BlockKind::kPoint, pidx[2 * i], pidx[2 * i + 1], pidx[2 * i + 1],
-                                   point_obs.data() + 3 * i, point_info(i), static_cast<int32_t>(i)});
+          add_point_blocks(blocks, pidx[2 * i], pidx[2 * i + 1], point_obs.data() + 3 * i, point_info(i),
+                           static_cast<int32_t>(i));
         add_line_blocks(
             blocks, lo, line_obs_2d.data(), line_info_2d.data(), line_obs_3d.data(), line_info_3d.data(),
             static_cast<int>(po), [&](int64_t i) { return static_cast<int>(n + 2 * lidx[2 * i + 1]); },
@@ -222,7 +228,8 @@ void bind_optim(nb::module_& m) {
       "linearize_block",
       [](const Settings& s, int kind, CArr<2> cam_from_world, CArr<1> x0_in_world, CArr<1> x1_in_world, CArr<1> obs,
          double info, bool robust, Arr<1> residual, Arr<2> j_pose, Arr<2> j_landmark) {
-        require(kind >= 0 && kind <= 2, "linearize_block: kind is 0 (point), 1 (line 2D) or 2 (line 3D)");
+        require(kind >= 0 && kind <= 3,
+                "linearize_block: kind is 0 (point), 1 (line 2D), 2 (line 3D) or 3 (point stereo coordinate)");
         require(obs.shape(0) == (kind == 2 ? 6u : 3u), "linearize_block: obs has 3 (point, line 2D) or 6 values");
         require(residual.shape(0) == 3 && j_pose.shape(0) == 3 && j_pose.shape(1) == 6 && j_landmark.shape(0) == 3 &&
                     j_landmark.shape(1) == 3,

@@ -47,7 +47,7 @@ struct Problem {
     for (size_t i = 0; i < blocks.size(); ++i) {
       if (!active[i]) continue;
       count[blocks[i].lm0 + 1]++;
-      if (blocks[i].kind != BlockKind::kPoint) count[blocks[i].lm1 + 1]++;
+      if (is_line(blocks[i].kind)) count[blocks[i].lm1 + 1]++;
     }
     std::partial_sum(count.begin(), count.end(), count.begin());
     lm_start = count;
@@ -56,7 +56,7 @@ struct Problem {
     for (size_t i = 0; i < blocks.size(); ++i) {
       if (!active[i]) continue;
       entries[fill[blocks[i].lm0]++] = Entry{static_cast<int32_t>(i), 0};
-      if (blocks[i].kind != BlockKind::kPoint) entries[fill[blocks[i].lm1]++] = Entry{static_cast<int32_t>(i), 1};
+      if (is_line(blocks[i].kind)) entries[fill[blocks[i].lm1]++] = Entry{static_cast<int32_t>(i), 1};
     }
   }
 
@@ -82,7 +82,7 @@ struct Problem {
 
 // Rows of a linearised block that belong to an entry's landmark.
 inline void entry_rows(const Block& b, const Linearized& l, int slot, int& r0, int& r1) {
-  if (b.kind == BlockKind::kPoint) {
+  if (!is_line(b.kind)) {
     r0 = 0;
     r1 = l.ev.dim;
   } else {

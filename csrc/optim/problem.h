@@ -1,9 +1,10 @@
 // Residual blocks shared by pose optimisation and local bundle adjustment.
 //
-// A block is one observation: a point (2 rows mono, 3 rows with the RGB-D stereo coordinate),
-// a line reprojection (2 rows, one per endpoint) or a 3D line back-projection (2 rows, one per
-// endpoint). Each row depends on the camera pose and on one landmark: the point, or the line's
-// endpoint P (row 0) or Q (row 1). Blocks are whitened by one scalar information (1 / sigma^2),
+// A block is one measurement: a point reprojection (2 rows), the RGB-D stereo coordinate of a
+// point (1 row), a line reprojection (2 rows, one per endpoint) or a 3D line back-projection
+// (2 rows, one per endpoint). Each row depends on the camera pose and on one landmark: the
+// point, or the line's endpoint P (row 0) or Q (row 1). The 2D blocks are primary, the
+// depth-based ones (stereo coordinate, 3D line) secondary: bad depth rejects only its own block. Blocks are whitened by one scalar information (1 / sigma^2),
 // robustified with Huber on their chi2 and rejected when chi2 exceeds their chi-square threshold.
 #pragma once
 
@@ -14,13 +15,16 @@
 
 namespace mgslam::optim {
 
-enum class BlockKind : int32_t { kPoint = 0, kLine2D = 1, kLine3D = 2 };
+enum class BlockKind : int32_t { kPoint = 0, kLine2D = 1, kLine3D = 2, kPointDepth = 3 };
+
+inline bool is_line(BlockKind k) { return k == BlockKind::kLine2D || k == BlockKind::kLine3D; }
+inline bool is_primary(BlockKind k) { return k == BlockKind::kPoint || k == BlockKind::kLine2D; }
 
 struct Settings {
   Intrinsics k{};
   double beta = 0.1;           // weight of e_P in the 3D line error
-  double chi2_mono = 5.991;    // 2-dof threshold: mono points, line blocks (2 rows)
-  double chi2_stereo = 7.815;  // 3-dof threshold: points with the stereo coordinate
+  double chi2_mono = 5.991;    // 2-dof threshold of point reprojections
+  double chi2_depth = 3.841;   // 1-dof threshold of the stereo-coordinate row
   double chi2_line = 5.991;    // 2-dof threshold of line blocks (both kinds)
   double min_depth_m = 1e-3;   // a block whose point lies closer than this is an outlier
   int rounds = 4;              // outlier-rejection rounds
@@ -33,7 +37,7 @@ struct Block {
   BlockKind kind;
   int32_t cam;       // pose index (0 in pose optimisation)
   int32_t lm0, lm1;  // landmark of row 0 (point or P) and of row 1 (Q); lm1 = lm0 for points
-  const double* obs; // point: u, v, u_r (< 0 = mono); line2d: l0, l1, l2; line3d: a(3), b(3)
+  const double* obs; // points: u, v, u_r; line2d: l0, l1, l2; line3d: a(3), b(3)
   double info;       // 1 / sigma^2 of every row
   int32_t owner;     // index of the flag this block reports to
 };
@@ -50,7 +54,8 @@ struct BlockEval {
 };
 
 inline double chi2_threshold(const Settings& s, const Block& b) {
-  if (b.kind == BlockKind::kPoint) return b.obs[2] >= 0.0 ? s.chi2_stereo : s.chi2_mono;
+  if (b.kind == BlockKind::kPoint) return s.chi2_mono;
+  if (b.kind == BlockKind::kPointDepth) return s.chi2_depth;
   return s.chi2_line;
 }
 
@@ -58,17 +63,27 @@ inline double chi2_threshold(const Settings& s, const Block& b) {
 inline void eval_block(const Settings& s, const Block& b, const Mat3& R, const Vec3& t, const Vec3* lms,
                        BlockEval& out) {
   const Vec3 x0 = R * lms[b.lm0] + t;
-  if (b.kind == BlockKind::kPoint) {
-    out.dim = b.obs[2] >= 0.0 ? 3 : 2;
+  if (!is_line(b.kind)) {
+    const bool depth_row = b.kind == BlockKind::kPointDepth;
+    out.dim = depth_row ? 1 : 2;
     out.valid = x0.z() > s.min_depth_m;
     out.x_in_cam[0] = out.x_in_cam[1] = out.x_in_cam[2] = x0;
     out.lm[0] = out.lm[1] = out.lm[2] = b.lm0;
     if (!out.valid) return;
     Vec3 e;
     Mat3 J;
-    point_residual(s.k, x0, b.obs, b.obs[2], out.dim == 3, e, J);
-    for (int r = 0; r < 3; ++r) out.e[r] = e(r);
-    out.de_dx = J;
+    point_residual(s.k, x0, b.obs, b.obs[2], depth_row, e, J);
+    out.de_dx.setZero();
+    if (depth_row) {
+      out.e[0] = e(2);
+      out.e[1] = out.e[2] = 0.0;
+      out.de_dx.row(0) = J.row(2);
+    } else {
+      out.e[0] = e(0);
+      out.e[1] = e(1);
+      out.e[2] = 0.0;
+      out.de_dx.topRows<2>() = J.topRows<2>();
+    }
   } else {
     const Vec3 x1 = R * lms[b.lm1] + t;
     out.dim = 2;
@@ -144,23 +159,32 @@ struct OptimStats {
   int n_outliers = 0;
 };
 
-// Per-owner flags: in, nonzero = use the owner's blocks; out, 1 = at least one block of the owner
-// passed its chi-square test in the last classification (a line whose 3D block fails on bad depth
-// keeps its 2D block; each block is gated on its own inside the solver). An owner none of whose
-// blocks passed (e.g. behind the camera) is an outlier.
+// Per-owner flags: in, nonzero = use the owner's blocks; out, 1 = the owner's primary (2D) block
+// passed its chi-square test in the last classification, or, for an owner without one, a
+// secondary block did. Each block is gated on its own inside the solver, so bad depth drops only
+// the depth-based block. An owner whose deciding blocks all failed (or lie behind the camera) is
+// an outlier.
 inline void report_owners(const std::vector<Block>& blocks, const std::vector<uint8_t>& candidate,
                           const std::vector<uint8_t>& active, int n_owners, uint8_t* owner_inlier,
                           OptimStats& st) {
-  std::vector<uint8_t> any_ok(n_owners, 0), seen(n_owners, 0);
+  // Bits: 1 = has a primary, 2 = a primary passed, 4 = a secondary passed.
+  std::vector<uint8_t> state(n_owners, 0), seen(n_owners, 0);
   for (size_t i = 0; i < blocks.size(); ++i) {
     if (!candidate[i]) continue;
-    seen[blocks[i].owner] = 1;
-    if (active[i]) any_ok[blocks[i].owner] = 1;
+    const int o = blocks[i].owner;
+    seen[o] = 1;
+    if (is_primary(blocks[i].kind)) {
+      state[o] |= 1;
+      if (active[i]) state[o] |= 2;
+    } else if (active[i]) {
+      state[o] |= 4;
+    }
   }
   for (int o = 0; o < n_owners; ++o) {
-    owner_inlier[o] = seen[o] && any_ok[o];
+    const bool ok = (state[o] & 1) ? (state[o] & 2) != 0 : (state[o] & 4) != 0;
+    owner_inlier[o] = seen[o] && ok;
     st.n_inliers += owner_inlier[o];
-    st.n_outliers += seen[o] && !any_ok[o];
+    st.n_outliers += seen[o] && !ok;
   }
 }
 

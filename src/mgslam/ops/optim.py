@@ -4,13 +4,18 @@ Residual blocks (paper §III-A; "predicted minus observed", whitened by one info
 ``1 / sigma^2`` per block, Huber on the block's chi2, rejected when chi2 exceeds its chi-square
 threshold):
 
-- point: ``(u, v) - obs`` in pixels, plus the RGB-D "stereo" coordinate ``u - bf / z - u_r``
-  (ORB-SLAM2) when the observed ``u_r >= 0``; information ``1 / 1.2^(2 octave)``.
+- point: ``(u, v) - obs`` in pixels; information ``1 / 1.2^(2 octave)``.
+- point stereo coordinate (ORB-SLAM2 RGB-D), a separate 1-row block when the observed
+  ``u_r >= 0``: ``u - bf / z - u_r``, same information.
 - line 2D: for each projected 3D endpoint, its signed pixel distance to the observed image line
   ``l = p̄ × q̄`` normalised so that ``l0² + l1² = 1`` (2 rows).
 - line 3D: for each endpoint ``x`` (camera frame), ``|(x - a) × (x - b)| / |a - b| + beta |x - own|``
   with ``a, b`` the observed segment's back-projected endpoints and ``own`` the one matching ``x``
   (the paper's ``e_3D + beta e_P``; metres; 2 rows).
+
+The 2D blocks (point, line reprojection) decide whether an observation is an inlier; the
+depth-based ones (stereo coordinate, 3D line) are gated on their own, so bad depth only drops
+them (an observation without a 2D block is decided by its depth-based block).
 
 Poses are ``cam_from_world`` 4×4 float64 and are updated by a left-multiplied twist
 ``exp((rho, phi)) @ cam_from_world``. All arrays are float64 (the problems are small; sub-mm
@@ -25,12 +30,12 @@ import numpy as np
 
 from mgslam.ops.native import core
 
-#: 95% chi-square quantiles with 2 and 3 degrees of freedom (ORB-SLAM's thresholds).
+#: 95% chi-square quantiles with 1 and 2 degrees of freedom.
+CHI2_1DOF = 3.841
 CHI2_2DOF = 5.991
-CHI2_3DOF = 7.815
 
 #: Block kinds of :func:`linearize_block`.
-KIND_POINT, KIND_LINE_2D, KIND_LINE_3D = 0, 1, 2
+KIND_POINT, KIND_LINE_2D, KIND_LINE_3D, KIND_POINT_DEPTH = 0, 1, 2, 3
 
 
 @dataclass(frozen=True)
@@ -41,8 +46,8 @@ class SolverSettings:
         fx, fy, cx, cy: pinhole intrinsics, pixels.
         bf: RGB-D virtual stereo baseline times fx (pixels·metres); ``u_r = u - bf / z``.
         beta: weight of the endpoint distance e_P in the 3D line error.
-        chi2_mono, chi2_stereo, chi2_line: rejection thresholds of 2-row point, 3-row point and
-            line blocks; their square roots are the Huber thresholds.
+        chi2_mono, chi2_depth, chi2_line: rejection thresholds of point reprojection, stereo
+            coordinate and line blocks; their square roots are the Huber thresholds.
         min_depth_m: a block whose point is closer to the camera than this is invalid (outlier).
         rounds: outlier-rejection rounds; iterations: LM iterations per round; robust_rounds: the
             first rounds that use Huber (later ones are plain least squares on the inliers).
@@ -56,7 +61,7 @@ class SolverSettings:
     bf: float = 40.0
     beta: float = 0.1
     chi2_mono: float = CHI2_2DOF
-    chi2_stereo: float = CHI2_3DOF
+    chi2_depth: float = CHI2_1DOF
     chi2_line: float = CHI2_2DOF
     min_depth_m: float = 1e-3
     rounds: int = 4
@@ -74,7 +79,7 @@ class SolverSettings:
             "bf",
             "beta",
             "chi2_mono",
-            "chi2_stereo",
+            "chi2_depth",
             "chi2_line",
             "min_depth_m",
         ):
@@ -466,14 +471,17 @@ def _to_cam(cam_from_world: np.ndarray, x_in_world: np.ndarray) -> np.ndarray:
 
 
 def point_residual_reference(settings: SolverSettings, cam_from_world, x_in_world, obs) -> np.ndarray:
-    """Twin of the point block: ``(u, v[, u - bf/z]) - obs`` (2 or 3 values)."""
+    """Twin of the point block: ``(u, v) - obs[:2]``."""
     x = _to_cam(cam_from_world, x_in_world)
     u = settings.fx * x[0] / x[2] + settings.cx
     v = settings.fy * x[1] / x[2] + settings.cy
-    e = [u - obs[0], v - obs[1]]
-    if obs[2] >= 0:
-        e.append(u - settings.bf / x[2] - obs[2])
-    return np.array(e)
+    return np.array([u - obs[0], v - obs[1]])
+
+
+def point_depth_residual_reference(settings: SolverSettings, cam_from_world, x_in_world, obs) -> np.ndarray:
+    """Twin of the stereo-coordinate block: ``u - bf / z - obs[2]`` (1 value)."""
+    x = _to_cam(cam_from_world, x_in_world)
+    return np.array([settings.fx * x[0] / x[2] + settings.cx - settings.bf / x[2] - obs[2]])
 
 
 def line2d_residual_reference(

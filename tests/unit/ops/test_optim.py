@@ -80,19 +80,22 @@ def _numeric_jacobians(fn, pose, x0, x1, eps=1e-6):
     return np.array(j_pose).T, np.array(j0).T, np.array(j1).T
 
 
-@pytest.mark.parametrize("stereo", [False, True])
-def test_point_block_matches_twin_and_finite_differences(rng, stereo):
+@pytest.mark.parametrize("kind", [optim.KIND_POINT, optim.KIND_POINT_DEPTH])
+def test_point_blocks_match_twin_and_finite_differences(rng, kind):
+    twin_fn = (
+        optim.point_residual_reference if kind == optim.KIND_POINT else optim.point_depth_residual_reference
+    )
     for _ in range(5):
         pose = _pose(rng)
         x = _points_in_view(rng, pose, 1)[0]
-        obs = _point_obs(pose, x[None], stereo)[0] + rng.normal(0, 2.0, 3) * [1, 1, stereo]
-        e, jp, jl, info = optim.linearize_block(SETTINGS, optim.KIND_POINT, pose, x, x, obs, info=0.5)
-        assert info["dim"] == (3 if stereo else 2) and info["valid"]
-        twin = optim.point_residual_reference(SETTINGS, pose, x, obs)
+        obs = _point_obs(pose, x[None])[0] + rng.normal(0, 2.0, 3)
+        e, jp, jl, info = optim.linearize_block(SETTINGS, kind, pose, x, x, obs, info=0.5)
+        assert info["dim"] == (2 if kind == optim.KIND_POINT else 1) and info["valid"]
+        twin = twin_fn(SETTINGS, pose, x, obs)
         np.testing.assert_allclose(e, twin, rtol=1e-10, atol=1e-9)
         np.testing.assert_allclose(info["chi2"], 0.5 * twin @ twin, rtol=1e-10)
         fd_pose, fd_x, _ = _numeric_jacobians(
-            lambda p, a, b, obs=obs: optim.point_residual_reference(SETTINGS, p, a, obs), pose, x, x
+            lambda p, a, b, o=obs, f=twin_fn: f(SETTINGS, p, a, o), pose, x, x
         )
         np.testing.assert_allclose(jp, fd_pose, rtol=1e-5, atol=1e-4)
         np.testing.assert_allclose(jl, fd_x, rtol=1e-5, atol=1e-4)
@@ -214,6 +217,17 @@ def test_pose_optimisation_flags_outliers(rng):
     assert result.point_inlier.sum() >= 300 - 60 - 10
     assert not result.line_inlier[bad_l].any()
     assert result.stats["n_outliers"] >= 70
+
+
+def test_bad_depth_drops_only_the_stereo_block(rng):
+    truth, pts, points, lines_w, lines = _pose_problem(rng, 200, 0)
+    bad = rng.choice(200, 60, replace=False)
+    points.obs[bad, 2] -= rng.uniform(5, 20, 60)  # wrong depth, right pixel
+    start = exp_se3(np.array([0.02, -0.01, 0.02, 0.01, 0.02, -0.01])) @ truth
+    pose, result = optim.optimize_pose(SETTINGS, start, pts, points, lines_w, lines)
+    dt_m, dr_deg = _pose_error(pose, truth)
+    assert dt_m < 1e-3 and dr_deg < 0.01
+    assert result.point_inlier.all()
 
 
 def test_pose_optimisation_respects_use_flags(rng):
