@@ -9,7 +9,8 @@ into ``$MGSLAM_BENCH_CACHE`` or /tmp/mgslam-bench-synth). ATE is the pinned prot
 Accuracy runs are ``offline`` (local mapping synchronous, deterministic). Speed is measured with
 local mapping on its own thread (``offline=False``), as the system runs: per stage the median
 wall time of the tracking thread, its FPS, and its CPU time (``time.thread_time``, robust to other
-jobs on the machine; the feature extractor's line thread is not included in it). The reference
+jobs on the machine; the feature extractor's line thread is not included in it; offline runs
+leave out the keyframes, whose synchronous local mapping runs in the same thread). The reference
 figures are ORB-SLAM2 RGB-D / ManhattanSLAM / Open3D on these frames (../shared/data/README.md);
 ratios are ours / theirs. The ablation (points / + lines / + fusion) runs on ``textureless``;
 its ratio is against points only, in the same process.
@@ -79,7 +80,8 @@ def run(sequence, config: TrackingConfig, n_frames: int) -> dict:
         for frame in frames:
             cpu0 = time.thread_time()
             result = tracker.track(frame)
-            stage_ms["cpu"].append((time.thread_time() - cpu0) * 1e3)
+            if "local_mapping" not in result.timings_ms:  # offline keyframes map in this thread
+                stage_ms["cpu"].append((time.thread_time() - cpu0) * 1e3)
             online.append(result.world_from_cam)
             states.append(result.state)
             for s in TRACKING_STAGES:

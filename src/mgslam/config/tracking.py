@@ -36,9 +36,9 @@ class TrackingConfig:
     )
     use_stereo_coordinate: bool = doc_field(
         False,
-        "add ORB-SLAM2's RGB-D stereo coordinate u_r = u - bf / z of close points to their reprojection "
-        "error (off: measured worse, ICL office kt0 0.79 -> 0.31 cm and TUM fr1/rpy 6.6 -> 4.1 cm ATE "
-        "without it; depth then enters through the landmarks and the 3D line error)",
+        "add ORB-SLAM2's RGB-D stereo coordinate u_r = u - bf / z of close points as a separate 1-dof "
+        "residual (off by default: with it ATE was worse on real depth, ICL office kt0 0.40 -> 0.69 cm, "
+        "TUM fr1/rpy 2.6 -> 3.1 cm; depth then enters through the landmarks and the 3D line error)",
     )
     stereo_baseline_m: float = doc_field(
         0.08, "virtual stereo baseline of the RGB-D stereo coordinate u_r = u - fx b / z (ORB-SLAM2: bf / fx)"
