@@ -15,7 +15,7 @@ figures are ORB-SLAM2 RGB-D / ManhattanSLAM / Open3D on these frames (../shared/
 ratios are ours / theirs. The ablation (points / + lines / + fusion) runs on ``textureless``;
 its ratio is against points only, in the same process.
 
-    .venv/bin/python benchmarks/tracking.py [--quick] [--preset fast] [--skip-synthetic]
+    .venv/bin/python benchmarks/tracking.py [--quick] [--preset paper] [--skip-synthetic]
 """
 
 from __future__ import annotations
@@ -127,7 +127,7 @@ def _ablation_configs(base: TrackingConfig) -> dict[str, TrackingConfig]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="first 100 frames of each sequence")
-    parser.add_argument("--preset", default="default", choices=TRACKING_PRESETS)
+    parser.add_argument("--preset", default="default", choices=TRACKING_PRESETS, help="accuracy runs")
     parser.add_argument("--skip-synthetic", action="store_true")
     parser.add_argument("--skip-speed", action="store_true")
     args = parser.parse_args()

@@ -30,7 +30,7 @@ def icl(shared_sequence):
 
 def test_tracks_36_frames_of_icl_within_1cm(icl):
     # Every third frame: faster motion, so that keyframes are made and bundle-adjusted.
-    with Tracker(icl.camera, tracking_preset("fast")) as tracker:
+    with Tracker(icl.camera, tracking_preset("default")) as tracker:
         results = [tracker.track(icl[i]) for i in range(0, 108, 3)]
         timestamps, poses, states = tracker.trajectory()
         keyframes = tracker.keyframes()
@@ -54,7 +54,7 @@ def test_black_and_depthless_frames_are_lost_and_tracking_continues(icl):
     black, no_depth = 6, 10
     frames[black] = dataclasses.replace(frames[black], rgb=np.zeros_like(frames[black].rgb))
     frames[no_depth] = dataclasses.replace(frames[no_depth], depth=np.zeros_like(frames[no_depth].depth))
-    config = dataclasses.replace(tracking_preset("fast"), offline=False)
+    config = dataclasses.replace(tracking_preset("default"), offline=False)
     tracker = Tracker(icl.camera, config)
     try:
         results = [tracker.track(f) for f in frames]
@@ -78,7 +78,7 @@ def test_black_and_depthless_frames_are_lost_and_tracking_continues(icl):
 def test_a_sequence_starting_without_depth_initialises_later(icl):
     frames = [icl[i] for i in range(4)]
     frames[0] = dataclasses.replace(frames[0], depth=np.zeros_like(frames[0].depth))
-    with Tracker(icl.camera, tracking_preset("fast")) as tracker:
+    with Tracker(icl.camera, tracking_preset("default")) as tracker:
         states = [tracker.track(f).state for f in frames]
     assert states == [STATE_LOST, STATE_INIT, STATE_OK, STATE_OK]
 
@@ -93,7 +93,7 @@ def test_relocalises_after_a_jump(icl):
     # Frames 0..14, then frame 30: too far from the last tracked frame for the motion model or
     # the reference keyframe, so the tracker must relocalise against its keyframes.
     frames = [icl[i] for i in range(15)] + [icl[30], icl[31]]
-    with Tracker(icl.camera, tracking_preset("fast")) as tracker:
+    with Tracker(icl.camera, tracking_preset("default")) as tracker:
         results = [tracker.track(f) for f in frames]
         timestamps, poses, _ = tracker.trajectory()
     assert results[-2].state == STATE_OK and results[-1].state == STATE_OK

@@ -17,7 +17,7 @@ def test_synthetic_room_with_noise_within_1cm_and_never_lost(tmp_path):
     # 120 frames over the preset's whole path: 2.5x the default speed.
     synthesize(SynthConfig(preset="room", seed=3, frames=120, heldout_views=0, texture_size_px=512), tmp_path)
     seq = open_sequence(tmp_path)
-    with Tracker(seq.camera, tracking_preset("fast")) as tracker:
+    with Tracker(seq.camera, tracking_preset("default")) as tracker:
         states = [tracker.track(frame).state for frame in seq]
         timestamps, poses, _ = tracker.trajectory()
     assert STATE_LOST not in states
