@@ -99,3 +99,14 @@ def test_relocalises_after_a_jump(icl):
     assert results[-2].state == STATE_OK and results[-1].state == STATE_OK
     assert results[-2].n_point_inliers >= 50
     assert _ate_m(icl, timestamps, poses) < 0.01
+
+
+def test_offline_runs_are_deterministic(icl):
+    frames = [icl[i] for i in range(0, 60, 3)]
+    runs = []
+    for _ in range(2):
+        with Tracker(icl.camera, tracking_preset("default")) as tracker:
+            for f in frames:
+                tracker.track(f)
+            runs.append(tracker.trajectory()[1])
+    np.testing.assert_array_equal(runs[0], runs[1])
