@@ -11,7 +11,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mgslam.cli.run import evaluate_and_report
 from mgslam.cli.synth import add_synthesis_options, config_from_args, synthesize_with_progress
+from mgslam.config.slam import slam_preset
 
 DEMO_PRESET = "room"
 DEMO_SEED = 0
@@ -35,16 +37,36 @@ def _synthesise(ctx: DemoContext) -> None:
     print("\n".join(summary.lines()))
 
 
+def _slam(ctx: DemoContext) -> None:
+    from mgslam.datasets import open_sequence
+    from mgslam.pipeline.run_dir import RunDirectory
+    from mgslam.pipeline.system import SlamSystem
+
+    ctx.results["sequence"] = open_sequence(ctx.data)
+    ctx.results["run_dir"] = RunDirectory(ctx.out / "run")
+    summary = SlamSystem(ctx.results["sequence"], slam_preset("default"), ctx.results["run_dir"]).run()
+    print(
+        f"{summary.n_frames} frames, {summary.n_keyframes} keyframes, {summary.n_lost} lost, "
+        f"{summary.n_gaussians} Gaussians; tracking {summary.tracking_fps:.1f} FPS; {summary.wall_s:.0f} s"
+    )
+
+
+def _evaluate(ctx: DemoContext) -> None:
+    evaluate_and_report(ctx.results["run_dir"].root, ctx.results["sequence"], slam_preset("default"))
+
+
 #: (title, step) in the order they run.
 STEPS: tuple[tuple[str, Callable[[DemoContext], None]], ...] = (
     (f"synthesise the default scene ({DEMO_PRESET}, seed {DEMO_SEED})", _synthesise),
+    ("track and map it (mgslam run, preset default)", _slam),
+    ("evaluate against the ground truth and write report.html", _evaluate),
 )
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "demo",
-        help="run the demonstration: synthesise the default room (more steps as the pipeline grows)",
+        help="run the demonstration: synthesise a room, track and map it, evaluate, write report.html",
         description="Runs the demo steps in order: " + "; ".join(title for title, _ in STEPS) + ".",
     )
     parser.add_argument(
