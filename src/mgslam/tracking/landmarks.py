@@ -21,6 +21,8 @@ class LandmarkTable:
         n_visible, n_found: C int64 frames the landmark projected into / was matched as an inlier.
         max_distance_m: C float64 scale-invariance distance (reference depth × scale^octave).
         normal: C×3 float64 unit viewing direction (world, from the creating camera to the landmark).
+        n_obs: C int64 number of observing keyframes (kept equal to the dict sizes by
+            :meth:`link`, :meth:`unlink` and :meth:`kill`; write observations only through them).
         observations: one ``{kf_id: feature_index}`` dict per landmark.
     """
 
@@ -35,6 +37,7 @@ class LandmarkTable:
         self.n_found = np.zeros(capacity, np.int64)
         self.max_distance_m = np.zeros(capacity)
         self.normal = np.zeros((capacity, 3))
+        self.n_obs = np.zeros(capacity, np.int64)
         self.observations: list[dict[int, int]] = []
 
     def __len__(self) -> int:
@@ -54,6 +57,7 @@ class LandmarkTable:
             "n_found",
             "max_distance_m",
             "normal",
+            "n_obs",
         ):
             old = getattr(self, name)
             new = np.zeros((new_cap, *old.shape[1:]), old.dtype)
@@ -81,9 +85,24 @@ class LandmarkTable:
         self.n_found[ids] = 1
         self.max_distance_m[ids] = max_distance_m
         self.normal[ids] = normal
+        self.n_obs[ids] = 1
         self.observations.extend({kf_id: int(i)} for i in feature_index)
         self._n += k
         return ids
+
+    def link(self, lm_id: int, kf_id: int, feature_index: int) -> None:
+        """Records that keyframe ``kf_id`` observes the landmark with feature ``feature_index``."""
+        obs = self.observations[lm_id]
+        if kf_id not in obs:
+            self.n_obs[lm_id] += 1
+        obs[kf_id] = int(feature_index)
+
+    def unlink(self, lm_id: int, kf_id: int) -> int | None:
+        """Removes keyframe ``kf_id``'s observation; returns its feature index (None if absent)."""
+        index = self.observations[lm_id].pop(kf_id, None)
+        if index is not None:
+            self.n_obs[lm_id] -= 1
+        return index
 
     def alive_ids(self) -> np.ndarray:
         return np.flatnonzero(self.alive[: self._n])
@@ -93,6 +112,7 @@ class LandmarkTable:
         self.alive[lm_id] = False
         obs = self.observations[lm_id]
         self.observations[lm_id] = {}
+        self.n_obs[lm_id] = 0
         return obs
 
     def found_ratio(self, ids: np.ndarray) -> np.ndarray:

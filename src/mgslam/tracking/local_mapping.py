@@ -151,8 +151,8 @@ class LocalMapper:
                 ids = np.asarray(recent, np.int64)
                 ids = ids[table.alive[ids]]
                 age = current_kf - table.first_kf[ids]
-                n_obs = np.fromiter((len(table.observations[i]) for i in ids), np.int64, len(ids))
-                bad = (table.found_ratio(ids) < c.landmark_min_found_ratio) | ((age >= 2) & (n_obs < 2))
+                rare = (age >= 2) & (table.n_obs[ids] < 2)
+                bad = (table.found_ratio(ids) < c.landmark_min_found_ratio) | rare
                 for lm in ids[bad]:
                     self.map.kill_landmark(kind, int(lm))
                 self._recent[kind] = [int(i) for i in ids[~bad & (age < 3)]]
@@ -196,7 +196,7 @@ class LocalMapper:
                         # Keep the landmark with more observations.
                         keep, drop = (
                             (existing, int(lm_i))
-                            if len(table.observations[existing]) >= len(table.observations[lm_i])
+                            if table.n_obs[existing] >= table.n_obs[lm_i]
                             else (int(lm_i), existing)
                         )
                         self.map.replace_landmark(POINT, drop, keep)
@@ -279,7 +279,7 @@ class LocalMapper:
                     lm = int(ids[idx[row, 1]])
                     if self.map.table(kind).alive[lm]:
                         self.map.erase_observation(kind, lm, kfs[row])
-                        if not self.map.table(kind).observations[lm]:
+                        if self.map.table(kind).n_obs[lm] == 0:
                             self.map.kill_landmark(kind, lm)
         with self._updates_lock:
             self._updates.update(updates)

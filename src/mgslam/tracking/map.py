@@ -99,17 +99,17 @@ class Map:
             feature_lm = kf.point_lm if kind == POINT else kf.line_lm
             old = int(feature_lm[index])
             if old >= 0 and old != lm:
-                table.observations[old].pop(kf.id, None)
+                table.unlink(old, kf.id)
             previous = table.observations[lm].get(kf.id)
             if previous is not None and previous != index:
                 feature_lm[previous] = -1
-            table.observations[lm][kf.id] = int(index)
+            table.link(lm, kf.id, index)
             feature_lm[index] = lm
 
     def erase_observation(self, kind: str, lm: int, kf: Keyframe) -> None:
         with self.lock:
             table = self.table(kind)
-            index = table.observations[lm].pop(kf.id, None)
+            index = table.unlink(lm, kf.id)
             feature_lm = kf.point_lm if kind == POINT else kf.line_lm
             if index is not None and feature_lm[index] == lm:
                 feature_lm[index] = -1
@@ -131,9 +131,7 @@ class Map:
             table = self.table(kind)
             if old == new or not table.alive[old] or not table.alive[new]:
                 return
-            moved = table.observations[old]
-            table.observations[old] = {}
-            table.alive[old] = False
+            moved = table.kill(old)
             for kf_id, index in moved.items():
                 kf = self.keyframes.get(kf_id)
                 if kf is None:
@@ -142,7 +140,7 @@ class Map:
                 if kf_id in table.observations[new]:
                     feature_lm[index] = -1
                 else:
-                    table.observations[new][kf_id] = index
+                    table.link(new, kf_id, index)
                     feature_lm[index] = new
             table.n_visible[new] += table.n_visible[old]
             table.n_found[new] += table.n_found[old]
@@ -181,8 +179,8 @@ class Map:
             for kind, lms in ((POINT, kf.point_lm), (LINE, kf.line_lm)):
                 table = self.table(kind)
                 for lm in lms[lms >= 0]:
-                    table.observations[lm].pop(kf.id, None)
-                    if not table.observations[lm]:
+                    table.unlink(lm, kf.id)
+                    if table.n_obs[lm] == 0:
                         table.alive[lm] = False
             neighbours = list(kf.covisible)
             for k in neighbours:

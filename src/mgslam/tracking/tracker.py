@@ -373,9 +373,8 @@ class Tracker:
             ref_matches = 0
             for kind, lms in ((POINT, ref.point_lm), (LINE, ref.line_lm)):
                 table = self.map.table(kind)
-                for lm in lms[lms >= 0]:
-                    if table.alive[lm] and len(table.observations[lm]) >= min_obs:
-                        ref_matches += 1
+                lms = lms[lms >= 0]
+                ref_matches += int(np.count_nonzero(table.alive[lms] & (table.n_obs[lms] >= min_obs)))
         depth = cur.features.points.depth_m
         close = (depth > 0) & (depth < close_depth_m(c))
         tracked_close = int((close & (cur.point_lm >= 0)).sum())
@@ -413,7 +412,7 @@ class Tracker:
                 for i in np.flatnonzero(lms >= 0):
                     lm = int(lms[i])
                     if table.alive[lm]:
-                        table.observations[lm][kf.id] = int(i)
+                        table.link(lm, kf.id, int(i))
                     else:
                         lms[i] = -1
             # New points from depth, closest first.

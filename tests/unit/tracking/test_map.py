@@ -54,6 +54,12 @@ def _add_points(world: Map, kf: Keyframe, index: np.ndarray) -> np.ndarray:
     return ids
 
 
+def _check_counts(world: Map) -> None:
+    for table in (world.points, world.lines):
+        sizes = [len(o) for o in table.observations]
+        np.testing.assert_array_equal(table.n_obs[: len(table)], sizes)
+
+
 def test_landmark_table_grows_and_keeps_ids():
     world = Map()
     kf = _keyframe(world, 5000)
@@ -83,6 +89,7 @@ def test_observations_covisibility_and_removal():
     assert a.bad and a.id not in b.covisible
     # Landmarks 30..39 were seen only by a: they die with it.
     assert not world.points.alive[ids[30:]].any() and world.points.alive[ids[1:30]].all()
+    _check_counts(world)
 
 
 def test_replace_landmark_moves_observations():
@@ -98,3 +105,4 @@ def test_replace_landmark_moves_observations():
     world.kill_landmark(POINT, int(ids_a[0]))
     assert a.point_lm[0] == -1 and b.point_lm[0] == -1
     assert world.table(LINE) is world.lines
+    _check_counts(world)
