@@ -106,6 +106,12 @@ class _Current:
 class Tracker:
     """RGB-D point + line tracker with local mapping; see the module docstring.
 
+    Use: ``with Tracker(seq.camera, config) as t: results = [t.track(f) for f in seq]``; then
+    :meth:`trajectory` (every frame, relative to the bundle-adjusted keyframes), :meth:`keyframes`,
+    :meth:`map_points` / :meth:`map_lines`; a pipeline polls :meth:`pop_pose_updates` to move what
+    it anchored to keyframes. With ``config.offline`` False local mapping runs on its own thread
+    (:meth:`wait_for_mapping` drains it; :meth:`close` joins it).
+
     Args:
         camera: pinhole intrinsics of the (undistorted) frames.
         config: tracking configuration (``config.offline`` runs local mapping synchronously).
