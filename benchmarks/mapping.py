@@ -145,7 +145,9 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--quick", action="store_true", help="short segment, no pruning sweep")
-    parser.add_argument("--sequence", default="icl_office_kt0")
+    parser.add_argument("--sequence", default="icl_office_kt0", help="a folder of ../shared/data")
+    parser.add_argument("--data", type=Path, default=None, help="any sequence folder (overrides --sequence); "
+                        "its heldout/ views are evaluated too")
     parser.add_argument("--preset", default="cpu", choices=sorted(MAPPING_PRESETS))
     parser.add_argument("--frames", type=int, default=None, help="first N frames (default 100, quick 40)")
     parser.add_argument("--kf-every", type=int, default=10)
@@ -153,10 +155,11 @@ def main() -> None:
     parser.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE", help="MappingConfig overrides")
     parser.add_argument("--no-sweep", action="store_true", help="skip the pruning-threshold sweep")
     parser.add_argument("--output", type=Path, default=RESULTS)
+    parser.add_argument("--save-ply", type=Path, default=None, help="also write the final map here")
     args = parser.parse_args()
     torch.set_num_threads(os.cpu_count() or 1)
 
-    path = DATA / args.sequence
+    path = args.data or DATA / args.sequence
     if not path.is_dir():
         sys.exit(f"benchmark needs {path} (../shared/data); not found")
     sequence = open_sequence(path)
@@ -171,6 +174,11 @@ def main() -> None:
 
     main_run = run_mapping(sequence, config, keyframes, others, args.seed)
     mapper = main_run.pop("mapper")
+    if args.save_ply:
+        mapper.save_ply(args.save_ply)
+    if (path / "heldout").is_dir():
+        heldout = open_sequence(path / "heldout")
+        main_run["heldout"] = evaluate(mapper, heldout, list(range(len(heldout))))
     kf_id = keyframes[len(keyframes) // 2]
     cpu_ms = time_iteration(mapper, sequence, kf_id, "cpu", repeats=5)
     torch_ms = time_iteration(mapper, sequence, kf_id, "torch", repeats=1 if args.quick else 2)
@@ -186,13 +194,13 @@ def main() -> None:
 
     cam = mapper.map_camera
     print(
-        f"mapping benchmark: {args.sequence}, frames 0-{n_frames - 1}, {len(keyframes)} keyframes (every "
+        f"mapping benchmark: {path.name}, frames 0-{n_frames - 1}, {len(keyframes)} keyframes (every "
         f"{args.kf_every}), preset {args.preset} {overrides or ''}, mapping at {cam.width}x{cam.height}, "
         f"ground-truth poses; load average {load_before[0]:.1f} (2-core machine, shared)"
     )
     print(f"{'':>24} {'PSNR map':>9} {'PSNR full':>9} {'depth map':>9} {'depth full':>10}")
-    for name in ("train", "non_keyframes"):
-        r = main_run[name]
+    for name in ("train", "non_keyframes", "heldout"):
+        r = main_run.get(name)
         if r:
             print(
                 f"{name:>24} {r['psnr_map_db']:8.2f}dB {r['psnr_full_db']:8.2f}dB "
@@ -212,16 +220,19 @@ def main() -> None:
         f"-> cpu is {torch_ms / cpu_ms:.1f}x faster"
     )
     if sweep:
-        print(f"{'prune_opacity':>14} {'train PSNR':>10} {'non-kf PSNR':>11} {'Gaussians':>9} {'time s':>7}")
+        print("pruning sweep (PSNR dB at mapping / full resolution):")
+        print(f"{'prune_opacity':>14} {'train PSNR':>14} {'non-kf PSNR':>14} {'Gaussians':>9} {'time s':>7}")
+        nan = {"psnr_map_db": float("nan"), "psnr_full_db": float("nan")}
         for row in sweep:
-            non = row["non_keyframes"]["psnr_map_db"] if row["non_keyframes"] else float("nan")
+            train, non = row["train"], row["non_keyframes"] or nan
             print(
-                f"{row['prune_opacity']:>14} {row['train']['psnr_map_db']:9.2f} {non:10.2f} "
-                f"{row['n_gaussians']:>9} {row['total_s']:7.1f}"
+                f"{row['prune_opacity']:>14} {train['psnr_map_db']:8.2f}/{train['psnr_full_db']:5.2f} "
+                f"{non['psnr_map_db']:8.2f}/{non['psnr_full_db']:5.2f} {row['n_gaussians']:>9} "
+                f"{row['total_s']:7.1f}"
             )
 
     result = {
-        "sequence": args.sequence,
+        "sequence": str(args.data) if args.data else args.sequence,
         "frames": n_frames,
         "keyframes": keyframes,
         "preset": args.preset,

@@ -107,7 +107,11 @@ class MappingConfig:
     prune_max_screen_px: float = doc_field(
         0.0, "Gaussians with a screen radius above this are removed at densification (0 = off)"
     )
-    opacity_reset_every: int = doc_field(3000, "iterations between opacity resets (0 = never)")
+    opacity_reset_every: int = doc_field(
+        0,
+        "final-refinement iterations between opacity resets while it densifies (0 = never); keyframe "
+        "optimisation never resets: Gaussians outside its window would stay transparent",
+    )
     opacity_reset_value: float = doc_field(0.01, "opacity is clamped to at most this at a reset")
     # --- rendering ------------------------------------------------------------------------------------
     background: tuple[float, float, float] = doc_field((0.0, 0.0, 0.0), "background colour RGB in [0, 1]")

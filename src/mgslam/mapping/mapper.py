@@ -148,9 +148,9 @@ class Mapper:
                                      line_segments_px, self.camera, self._storage_camera, self.config)
             cam = self.map_camera
             targets = keyframe.targets(self.config, cam.width, cam.height)
-            if self._map is None and self.config.scene_extent_m <= 0:
+            if len(self.keyframes) == 0 and self.config.scene_extent_m <= 0:
                 extent = estimate_scene_extent(targets.depth_m.numpy(), cam)
-                self._map = GaussianMap(learning_rates(self.config), extent, SEMANTIC_DIM)
+                self.gaussian_map.scene_extent_m = extent
                 logger.info("mapping: scene extent %.2f m from keyframe %d", extent, kf_id)
             self.keyframes.add(keyframe)
             n_inserted = self._insert(keyframe.kf_id, targets)
@@ -180,11 +180,12 @@ class Mapper:
 
     def _optimise(self, window: list[int], n_iters: int, camera: Camera,
                   targets: dict[int, KeyframeTargets] | None, focus: int | None,
-                  densify_until: int | None = None) -> dict:
+                  densify_until: int | None = None, reset_every: int = 0) -> dict:
         """``n_iters`` Adam steps over ``window`` rendered through ``camera``.
 
         ``focus`` gets ``current_fraction`` of the steps. ``targets`` caches loss targets by keyframe
-        (filled on the way); with ``None`` they are rebuilt at every step (bounded memory).
+        (filled on the way); with ``None`` they are rebuilt at every step (bounded memory). Densify
+        steps (and opacity resets every ``reset_every`` steps) happen before ``densify_until``.
         """
         cfg = self.config
         gmap = self.gaussian_map
@@ -215,7 +216,7 @@ class Mapper:
                 totals["n_split"] += split
                 totals["n_pruned"] += prune(gmap, cfg, None, opacity_threshold=_DENSIFY_MIN_OPACITY)
                 grad_stats = GradientStats(len(gmap))
-            if cfg.opacity_reset_every and gmap.step_count % cfg.opacity_reset_every == 0:
+            if reset_every and (it + 1) % reset_every == 0 and it + 1 < densify_until:
                 reset_opacity(gmap, cfg.opacity_reset_value)
         totals["n_pruned"] += prune(gmap, cfg)
         elapsed_ms = (time.perf_counter() - start) * 1e3
@@ -257,7 +258,8 @@ class Mapper:
     def refine(self, n_iters: int | None = None) -> dict:
         """Final refinement over every keyframe at ``refine_resolution_scale`` (shuffled round robin).
 
-        Densification runs during the first half; the final prune uses ``prune_opacity``.
+        Densification (and opacity resets, every ``opacity_reset_every`` steps) runs during the first
+        half, as 3DGS does before its ``densify_until_iter``; the final prune uses ``prune_opacity``.
         """
         with self._lock:
             n_iters = self.config.refine_iters if n_iters is None else int(n_iters)
@@ -267,7 +269,7 @@ class Mapper:
             start = time.perf_counter()
             order = [ids[i] for i in torch.randperm(len(ids), generator=self.generator).tolist()]
             stats = self._optimise(order, n_iters, self.refine_camera, None, focus=None,
-                                   densify_until=n_iters // 2)
+                                   densify_until=n_iters // 2, reset_every=self.config.opacity_reset_every)
             stats.update(n_gaussians=len(self.gaussian_map), ms=(time.perf_counter() - start) * 1e3)
             return stats
 
