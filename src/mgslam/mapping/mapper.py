@@ -82,7 +82,7 @@ class Mapper:
         self.seed = int(seed)
         self.generator = torch.Generator().manual_seed(self.seed)
         self.keyframes = KeyframeStore()
-        self._map: GaussianMap | None = None
+        self._map = GaussianMap(learning_rates(self.config), self.config.scene_extent_m or 1.0, SEMANTIC_DIM)
         self._lock = threading.RLock()
         self._background = torch.tensor(self.config.background, dtype=torch.float32)
 
@@ -92,17 +92,19 @@ class Mapper:
     # ---------------------------------------------------------------------------- access
     @property
     def gaussian_map(self) -> GaussianMap:
-        """The map (empty before the first keyframe)."""
-        with self._lock:
-            if self._map is None:
-                self._map = GaussianMap(learning_rates(self.config), self.config.scene_extent_m or 1.0,
-                                        SEMANTIC_DIM)
-            return self._map
+        """The live map (empty before the first keyframe). Reading it does not wait for the lock:
+        use it from the mapping thread, or for sizes only; :meth:`render_view` is the safe way to
+        look at the map from another thread."""
+        return self._map
+
+    @property
+    def n_gaussians(self) -> int:
+        """Current number of Gaussians (lock-free, for progress displays)."""
+        return len(self._map)
 
     def map_nbytes(self) -> int:
-        """Bytes of the Gaussian parameters (what map.ply holds, without optimiser state)."""
-        with self._lock:
-            return 0 if self._map is None else self._map.nbytes()
+        """Bytes of the Gaussian parameters (what map.ply holds, without optimiser state); lock-free."""
+        return self._map.nbytes()
 
     def render_params(self) -> GaussianParams:
         """The map as differentiable :class:`~mgslam.render.GaussianParams` (live parameters)."""
@@ -127,6 +129,7 @@ class Mapper:
         frame: Frame,
         world_from_cam: np.ndarray,
         line_segments_px: np.ndarray | None = None,
+        n_iters: int | None = None,
     ) -> dict:
         """Inserts Gaussians for a new keyframe and optimises the window around it.
 
@@ -135,6 +138,8 @@ class Mapper:
             frame: the keyframe's images (``rgb``, ``depth``, optional ``semantics``) at full resolution.
             world_from_cam: 4×4 float64 pose estimate of the keyframe.
             line_segments_px: N×4 fused line segments ``(x0, y0, x1, y1)`` in full-resolution pixels.
+            n_iters: optimisation steps (default ``config.iters_per_keyframe``; the realtime mode
+                passes fewer when keyframes queue up).
 
         Returns:
             ``{"n_gaussians", "n_inserted", "n_cloned", "n_split", "n_pruned", "loss", "psnr_db", "ms",
@@ -156,7 +161,8 @@ class Mapper:
             n_inserted = self._insert(keyframe.kf_id, targets)
             window = self.keyframes.window(kf_id, self.config.window_recent, self.config.window_random,
                                            self.generator)
-            stats = self._optimise(window, self.config.iters_per_keyframe, cam, {kf_id: targets}, focus=kf_id)
+            n_iters = self.config.iters_per_keyframe if n_iters is None else int(n_iters)
+            stats = self._optimise(window, n_iters, cam, {kf_id: targets}, focus=kf_id)
             stats.update(n_inserted=n_inserted, n_gaussians=len(self.gaussian_map))
             stats["ms"] = (time.perf_counter() - start) * 1e3
             return stats
@@ -286,7 +292,7 @@ class Mapper:
                 "config": config_to_dict(self.config),
                 "seed": self.seed,
                 "generator": self.generator.get_state(),
-                "map": None if self._map is None else self._map.state_dict(),
+                "map": self._map.state_dict(),
                 "keyframes": self.keyframes.state_dict(),
             }
 
@@ -295,9 +301,5 @@ class Mapper:
         with self._lock:
             self.generator.set_state(state["generator"])
             self.keyframes.load_state_dict(state["keyframes"])
-            if state["map"] is None:
-                self._map = None
-            else:
-                extent = state["map"]["scene_extent_m"]
-                self._map = GaussianMap(learning_rates(self.config), extent, SEMANTIC_DIM)
-                self._map.load_state_dict(state["map"])
+            self._map = GaussianMap(learning_rates(self.config), state["map"]["scene_extent_m"], SEMANTIC_DIM)
+            self._map.load_state_dict(state["map"])

@@ -81,6 +81,9 @@ def test_save_ply_and_stats(wall, tmp_path):
     assert mapper.map_nbytes() == mapper.gaussian_map.nbytes()
     with pytest.raises(ValueError, match="already added"):
         add(mapper, wall, 0, 0.0)
+    frame = wall.frame(1, wall.pose(0.1))
+    assert mapper.add_keyframe(1, frame, frame.world_from_cam, n_iters=2)["iters"] == 2
+    assert mapper.n_gaussians == len(mapper.gaussian_map)
 
 
 def _psnr(out, rgb_uint8):
