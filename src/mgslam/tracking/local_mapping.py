@@ -206,7 +206,7 @@ class LocalMapper:
         with self.map.lock:
             local = [kf] + [self.map.keyframes[k] for k in kf.best_covisible(c.local_ba_keyframes)]
             local = [k for k in local if not k.bad]
-            if len(self.map.keyframes) < 2 or (len(local) < 2 and not kf.covisible):
+            if len(local) < 2:  # no covisible keyframe yet
                 return
             local_ids = {k.id for k in local}
             pts = np.unique(np.concatenate([k.point_lm[k.point_lm >= 0] for k in local]))
