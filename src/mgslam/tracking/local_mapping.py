@@ -13,7 +13,6 @@ import threading
 import time
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from mgslam.config.tracking import TrackingConfig
 from mgslam.features import hamming
@@ -169,14 +168,14 @@ class LocalMapper:
                 if other.bad or len(mine) == 0:
                     continue
                 uv, z = project_points(table.geometry[mine], other.cam_from_world, self.camera)
-                kp = other.features.points.keypoints_px.astype(np.float64)
                 ok = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < self.camera.width) & (uv[:, 1] >= 0)
                 ok &= uv[:, 1] < self.camera.height
                 cand = np.flatnonzero(ok)
                 if len(cand) == 0:
                     continue
-                tree = cKDTree(kp)
-                dist, nearest = tree.query(uv[cand], k=1, distance_upper_bound=FUSE_RADIUS_PX * scale[-1])
+                dist, nearest = other.keypoint_tree().query(
+                    uv[cand], k=1, distance_upper_bound=FUSE_RADIUS_PX * scale[-1]
+                )
                 hit = np.isfinite(dist)
                 cand, dist, nearest = cand[hit], dist[hit], nearest[hit]
                 within = dist <= FUSE_RADIUS_PX * scale[other.features.points.octave[nearest]]
@@ -213,54 +212,51 @@ class LocalMapper:
             pts = pts[self.map.points.alive[pts]]
             lns = np.unique(np.concatenate([k.line_lm[k.line_lm >= 0] for k in local]))
             lns = lns[self.map.lines.alive[lns]]
-            shared: dict[int, int] = {}
-            for kind, ids in ((POINT, pts), (LINE, lns)):
-                table = self.map.table(kind)
-                for lm in ids:
-                    for k in table.observations[lm]:
-                        if k not in local_ids:
-                            shared[k] = shared.get(k, 0) + 1
-            fixed_ids = [
-                k for k, _ in sorted(shared.items(), key=lambda kv: -kv[1])[: c.local_ba_fixed_keyframes]
-            ]
-            fixed_ids = [k for k in fixed_ids if not self.map.keyframes[k].bad]
-            frames = local + [self.map.keyframes[k] for k in fixed_ids]
-            fixed = np.array([False] * len(local) + [True] * len(fixed_ids))
+            # Fixed: the neighbours of the local keyframes that see the most local landmarks.
+            around = {k for f in local for k in f.covisible} - local_ids
+            shared = {
+                k: int(
+                    np.isin(self.map.keyframes[k].point_lm, pts).sum()
+                    + np.isin(self.map.keyframes[k].line_lm, lns).sum()
+                )
+                for k in sorted(around)
+                if not self.map.keyframes[k].bad
+            }
+            fixed_ids = [k for k, n in sorted(shared.items(), key=lambda kv: -kv[1]) if n > 0]
+            frames = local + [self.map.keyframes[k] for k in fixed_ids[: c.local_ba_fixed_keyframes]]
+            fixed = np.array([False] * len(local) + [True] * (len(frames) - len(local)))
             # The first keyframe anchors the gauge; else the oldest local keyframe does.
-            for i, f in enumerate(frames):
-                if f.id == 0:
-                    fixed[i] = True
+            fixed |= np.array([f.id == 0 for f in frames])
             if not fixed.any():
                 fixed[int(np.argmin([f.id for f in frames]))] = True
-            slot = {f.id: i for i, f in enumerate(frames)}
             poses = np.array([f.cam_from_world for f in frames])
-            p_rows, p_idx, p_kf = self._gather(POINT, pts, slot, frames)
-            l_rows, l_idx, l_kf = self._gather(LINE, lns, slot, frames)
+            p_slot, p_feat, p_row = self._rows(POINT, pts, frames)
+            l_slot, l_feat, l_row = self._rows(LINE, lns, frames)
             point_geometry = self.map.points.geometry[pts].copy()
             line_geometry = self.map.lines.geometry[lns].copy()
             obs = PointObservations(
-                np.array([frames[s].obs.point_obs[i] for s, i in p_rows]).reshape(-1, 3),
-                np.array([frames[s].obs.point_info[i] for s, i in p_rows]).reshape(-1),
-                p_idx,
+                self._stack(frames, p_slot, p_feat, "point_obs", 3),
+                self._stack(frames, p_slot, p_feat, "point_info", 0),
+                np.stack([p_slot, p_row], axis=1).astype(np.int32),
             )
-            l2d = np.array([frames[s].obs.line_2d[i] for s, i in l_rows]).reshape(-1, 3)
-            l3d = np.array([frames[s].obs.line_3d[i] for s, i in l_rows]).reshape(-1, 6)
-            for s in range(len(frames)):
-                rows = l_idx[:, 0] == s
+            l3d = self._stack(frames, l_slot, l_feat, "line_3d", 6)
+            for i in range(len(frames)):
+                rows = l_slot == i
                 if rows.any():
-                    l3d[rows] = orient_segments(l3d[rows], line_geometry[l_idx[rows, 1]], poses[s])
+                    l3d[rows] = orient_segments(l3d[rows], line_geometry[l_row[rows]], poses[i])
             lobs = LineObservations(
-                l2d,
-                np.array([frames[s].obs.line_info_2d[i] for s, i in l_rows]).reshape(-1),
+                self._stack(frames, l_slot, l_feat, "line_2d", 3),
+                self._stack(frames, l_slot, l_feat, "line_info_2d", 0),
                 l3d,
-                np.array([frames[s].obs.line_info_3d[i] for s, i in l_rows]).reshape(-1),
-                l_idx,
+                self._stack(frames, l_slot, l_feat, "line_info_3d", 0),
+                np.stack([l_slot, l_row], axis=1).astype(np.int32),
             )
         if len(obs.obs) == 0:
             return
-        new_poses, new_pts, new_lns, result = local_bundle_adjustment(
-            self.settings, poses, fixed, point_geometry, obs, line_geometry, lobs
-        )
+        with self.timer.stage("local_ba_solve"):
+            new_poses, new_pts, new_lns, result = local_bundle_adjustment(
+                self.settings, poses, fixed, point_geometry, obs, line_geometry, lobs
+            )
         with self.map.lock:
             updates = {}
             for i, f in enumerate(frames):
@@ -271,33 +267,47 @@ class LocalMapper:
             self.map.points.geometry[pts[alive_p]] = new_pts[alive_p]
             alive_l = self.map.lines.alive[lns]
             self.map.lines.geometry[lns[alive_l]] = new_lns[alive_l]
-            for kind, inlier, idx, kfs, ids in (
-                (POINT, result.point_inlier, p_idx, p_kf, pts),
-                (LINE, result.line_inlier, l_idx, l_kf, lns),
+            for kind, inlier, slots, rows, ids in (
+                (POINT, result.point_inlier, p_slot, p_row, pts),
+                (LINE, result.line_inlier, l_slot, l_row, lns),
             ):
-                for row in np.flatnonzero(~inlier):
-                    lm = int(ids[idx[row, 1]])
-                    if self.map.table(kind).alive[lm]:
-                        self.map.erase_observation(kind, lm, kfs[row])
-                        if self.map.table(kind).n_obs[lm] == 0:
+                table = self.map.table(kind)
+                for k in np.flatnonzero(~inlier):
+                    lm = int(ids[rows[k]])
+                    if table.alive[lm]:
+                        self.map.erase_observation(kind, lm, frames[slots[k]])
+                        if table.n_obs[lm] == 0:
                             self.map.kill_landmark(kind, lm)
         with self._updates_lock:
             self._updates.update(updates)
         logger.debug("local BA kf %d: %d poses, %s", kf.id, len(frames), result.stats)
 
-    def _gather(self, kind: str, ids: np.ndarray, slot: dict[int, int], frames: list[Keyframe]):
-        """Observation rows (frame slot, feature index), index pairs (slot, landmark row), keyframes."""
-        table = self.map.table(kind)
-        rows, idx, kfs = [], [], []
-        for j, lm in enumerate(ids):
-            for k, feat in table.observations[lm].items():
-                s = slot.get(k)
-                if s is None:
-                    continue
-                rows.append((s, feat))
-                idx.append((s, j))
-                kfs.append(frames[s])
-        return rows, np.array(idx, np.int32).reshape(-1, 2), kfs
+    @staticmethod
+    def _rows(
+        kind: str, ids: np.ndarray, frames: list[Keyframe]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Observations of the sorted landmarks ``ids`` in ``frames``: (frame slot, feature index,
+        landmark row) per observation, read from the frames' feature-to-landmark arrays."""
+        slots, feats, rows = [], [], []
+        for i, f in enumerate(frames):
+            lm = f.point_lm if kind == POINT else f.line_lm
+            feat = np.flatnonzero(lm >= 0)
+            row = np.searchsorted(ids, lm[feat])
+            hit = row < len(ids)
+            hit[hit] = ids[row[hit]] == lm[feat][hit]
+            slots.append(np.full(int(hit.sum()), i, np.int64))
+            feats.append(feat[hit])
+            rows.append(row[hit])
+        return np.concatenate(slots), np.concatenate(feats), np.concatenate(rows)
+
+    @staticmethod
+    def _stack(
+        frames: list[Keyframe], slots: np.ndarray, feats: np.ndarray, name: str, width: int
+    ) -> np.ndarray:
+        """Rows ``feats`` of each frame's ``obs.<name>`` array, in observation order."""
+        shape = (0, width) if width else (0,)
+        parts = [getattr(f.obs, name)[feats[slots == i]] for i, f in enumerate(frames)]
+        return np.concatenate(parts) if parts else np.zeros(shape)
 
     def _cull_keyframes(self, kf: Keyframe) -> None:
         """Removes covisible keyframes whose points are 90% seen by 3 other keyframes at similar scale."""
@@ -311,6 +321,10 @@ class LocalMapper:
                 mapped = np.flatnonzero(other.point_lm >= 0)
                 mapped = mapped[table.alive[other.point_lm[mapped]]]
                 if len(mapped) == 0:
+                    continue
+                # Upper bound without the scale test; most keyframes stop here.
+                observers = table.n_obs[other.point_lm[mapped]] - 1
+                if np.count_nonzero(observers >= c.kf_cull_observers) <= c.kf_cull_redundancy * len(mapped):
                     continue
                 octave = other.features.points.octave
                 redundant = 0

@@ -12,6 +12,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from mgslam.features import FrameFeatures
 from mgslam.geometry import invert
@@ -49,6 +50,13 @@ class Keyframe:
     line_lm: np.ndarray
     covisible: dict[int, int] = field(default_factory=dict)
     bad: bool = False
+    _tree: cKDTree | None = field(default=None, repr=False, compare=False)
+
+    def keypoint_tree(self) -> cKDTree:
+        """k-d tree of the keypoints (pixels), built on first use."""
+        if self._tree is None:
+            self._tree = cKDTree(self.features.points.keypoints_px.astype(np.float64))
+        return self._tree
 
     @property
     def world_from_cam(self) -> np.ndarray:
