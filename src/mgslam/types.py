@@ -59,6 +59,19 @@ class Camera:
             distortion=None,
         )
 
+    def to_dict(self) -> dict:
+        """``{fx, fy, cx, cy, width, height, distortion}`` as plain JSON-able values (the
+        intrinsics.json fields; distortion as five zeros for a pinhole)."""
+        return {
+            "fx": self.fx,
+            "fy": self.fy,
+            "cx": self.cx,
+            "cy": self.cy,
+            "width": self.width,
+            "height": self.height,
+            "distortion": list(self.distortion or (0.0,) * 5),
+        }
+
     def undistorted(self) -> Camera:
         """The same camera without distortion (what undistorted images are seen through)."""
         return Camera(self.fx, self.fy, self.cx, self.cy, self.width, self.height, None)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from mgslam.cli.run import evaluate_and_report
 from mgslam.cli.synth import add_synthesis_options, config_from_args, synthesize_with_progress
-from mgslam.config.slam import slam_preset
+from mgslam.config.slam import SLAM_PRESETS, slam_preset
 
 DEMO_PRESET = "room"
 DEMO_SEED = 0
@@ -44,7 +44,8 @@ def _slam(ctx: DemoContext) -> None:
 
     ctx.results["sequence"] = open_sequence(ctx.data)
     ctx.results["run_dir"] = RunDirectory(ctx.out / "run")
-    summary = SlamSystem(ctx.results["sequence"], slam_preset("default"), ctx.results["run_dir"]).run()
+    config = slam_preset(ctx.args.preset)
+    summary = SlamSystem(ctx.results["sequence"], config, ctx.results["run_dir"]).run()
     print(
         f"{summary.n_frames} frames, {summary.n_keyframes} keyframes, {summary.n_lost} lost, "
         f"{summary.n_gaussians} Gaussians; tracking {summary.tracking_fps:.1f} FPS; {summary.wall_s:.0f} s"
@@ -52,13 +53,13 @@ def _slam(ctx: DemoContext) -> None:
 
 
 def _evaluate(ctx: DemoContext) -> None:
-    evaluate_and_report(ctx.results["run_dir"].root, ctx.results["sequence"], slam_preset("default"))
+    evaluate_and_report(ctx.results["run_dir"].root, ctx.results["sequence"], slam_preset(ctx.args.preset))
 
 
 #: (title, step) in the order they run.
 STEPS: tuple[tuple[str, Callable[[DemoContext], None]], ...] = (
     (f"synthesise the default scene ({DEMO_PRESET}, seed {DEMO_SEED})", _synthesise),
-    ("track and map it (mgslam run, preset default)", _slam),
+    ("track and map it (mgslam run)", _slam),
     ("evaluate against the ground truth and write report.html", _evaluate),
 )
 
@@ -75,6 +76,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=Path("runs/demo"),
         metavar="DIR",
         help="demo folder; the data set goes to DIR/data (default: runs/demo)",
+    )
+    parser.add_argument(
+        "--preset", choices=SLAM_PRESETS, default="default", help="SLAM preset (default: default)"
     )
     add_synthesis_options(parser)
     parser.set_defaults(handler=run)

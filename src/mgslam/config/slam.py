@@ -47,20 +47,22 @@ class SlamConfig:
 def slam_preset(name: str) -> SlamConfig:
     """Named presets.
 
-    ``default``: the paper's feature counts, CPU mapping settings (half resolution, 60 iterations per
-    keyframe). ``fast``: fewer features for real-time tracking. ``paper``: the paper's full mapping
-    schedule (slow on a CPU).
+    ``default``: the tracker's default features (measured as accurate as the paper's counts and
+    faster), CPU mapping settings (half resolution, 60 iterations per keyframe). ``paper``: the
+    paper's feature counts and full mapping schedule (slow on a CPU). ``preview``: a map in seconds (10 iterations per keyframe,
+    50 of refinement) to check a data set or the installation, not for quality.
     """
     if name == "default":
         return SlamConfig()
-    if name == "fast":
-        return SlamConfig(tracking=tracking_preset("fast"))
     if name == "paper":
-        return SlamConfig(mapping=MAPPING_PRESETS["paper"])
+        return SlamConfig(tracking=tracking_preset("paper"), mapping=MAPPING_PRESETS["paper"])
+    if name == "preview":
+        preview = dataclasses.replace(MAPPING_PRESETS["cpu"], iters_per_keyframe=10, refine_iters=50)
+        return SlamConfig(mapping=preview)
     raise ConfigError(f"unknown preset {name!r}; known: {', '.join(SLAM_PRESETS)}")
 
 
-SLAM_PRESETS = ("default", "fast", "paper")
+SLAM_PRESETS = ("default", "paper", "preview")
 
 
 def with_overrides(config: SlamConfig, **changes) -> SlamConfig:

@@ -451,17 +451,6 @@ def _rendering_protocol(every: int, resolution_scale: float) -> str:
     return line
 
 
-def _camera_dict(camera: Camera) -> dict:
-    return {
-        "fx": camera.fx,
-        "fy": camera.fy,
-        "cx": camera.cx,
-        "cy": camera.cy,
-        "width": camera.width,
-        "height": camera.height,
-    }
-
-
 def heldout_sequence(sequence: Sequence) -> Sequence | None:
     """The held-out views of a sequence (synthetic data: ``heldout()``), or None."""
     return sequence.heldout() if callable(getattr(sequence, "heldout", None)) else None
@@ -594,7 +583,7 @@ def evaluate_run(
             "format": sequence.format_name,
             "n_frames": len(sequence),
             "n_heldout": len(heldout_sequence(sequence) or ()),
-            "camera": _camera_dict(sequence.camera),
+            "camera": sequence.camera.to_dict(),
         },
         "run": {
             "path": str(run.root),

@@ -64,6 +64,8 @@ def rotation_consistent(angle_a_deg: np.ndarray, angle_b_deg: np.ndarray, n_bins
 
 def _one_per_target(index_a: np.ndarray, index_b: np.ndarray, distance: np.ndarray) -> np.ndarray:
     """Indices of the matches to keep so that each ``index_b`` appears once (lowest distance wins)."""
+    if index_b.size == 0:
+        return np.zeros(0, np.int64)
     order = np.lexsort((distance, index_b))
     sorted_b = index_b[order]
     first = np.r_[True, sorted_b[1:] != sorted_b[:-1]]

@@ -75,16 +75,7 @@ def write_common(
         write_rgb(root / "rgb" / f"{i:06d}.png", random_rgb(rng, camera))
         write_depth_png(root / "depth" / f"{i:06d}.png", plane_depth(world_from_cam[i], camera), depth_scale)
     write_tum_trajectory(root / "groundtruth.txt", stamps, world_from_cam)
-    intrinsics = {
-        "fx": camera.fx,
-        "fy": camera.fy,
-        "cx": camera.cx,
-        "cy": camera.cy,
-        "width": camera.width,
-        "height": camera.height,
-        "depth_scale": depth_scale,
-        "distortion": list(camera.distortion or (0, 0, 0, 0, 0)),
-    }
+    intrinsics = camera.to_dict() | {"depth_scale": depth_scale}
     (root / "intrinsics.json").write_text(json.dumps(intrinsics))
     if semantics:
         (root / "semantic").mkdir()

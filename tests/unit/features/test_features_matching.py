@@ -200,3 +200,11 @@ def test_projection_search_ignores_landmarks_behind_or_outside():
     assert m.index_a.tolist() == [0] and m.index_b.tolist() == [0] and m.distance.tolist() == [0]
     with pytest.raises(FeatureInputError, match="landmarks"):
         search_points_by_projection(feats, world[:2], desc[:1], np.eye(4), cam, 5.0)
+
+
+def test_no_descriptor_pair_passes_the_ratio_test_gives_no_matches(rng):
+    # Every descriptor of b is equidistant from a's one descriptor: the ratio test rejects all.
+    desc_a = np.zeros((1, 32), np.uint8)
+    desc_b = np.zeros((3, 32), np.uint8)
+    matches = match_points(desc_a, desc_b)
+    assert len(matches.index_a) == 0 and len(matches.index_b) == 0

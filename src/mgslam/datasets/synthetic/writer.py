@@ -88,15 +88,8 @@ def write_sequence_metadata(
         header=f"ground truth trajectory, camera-to-world, OpenCV camera axes (x right, y down, z forward)\n"
         f"dataset: {title}",
     )
-    intrinsics = {
-        "fx": camera.fx,
-        "fy": camera.fy,
-        "cx": camera.cx,
-        "cy": camera.cy,
-        "width": camera.width,
-        "height": camera.height,
+    intrinsics = camera.undistorted().to_dict() | {
         "depth_scale": depth_scale,
-        "distortion": [0.0] * 5,
         "depth_registered_to_rgb": True,
         "camera_convention": "OpenCV (x right, y down, z forward)",
         "note": "synthetic pinhole camera, no distortion (mgslam synth)",

@@ -64,11 +64,14 @@ def test_demo_synthesises_the_default_room_and_prints_its_summary(tmp_path, caps
             "120",
             "--heldout",
             "1",
+            "--preset",
+            "preview",
         ]
     )
     assert rc == 0
     text = capsys.readouterr().out
-    assert "[1/1] synthesise the default scene (room, seed 0)" in text
+    assert "[1/3] synthesise the default scene (room, seed 0)" in text
+    assert (tmp_path / "demo" / "run" / "report.html").is_file()
     for key in ("frames", "resolution", "extent", "floor", "ORB keypoints", "materials seen"):
         assert key in text
     assert len(open_sequence(tmp_path / "demo" / "data")) == 4
@@ -87,6 +90,8 @@ def test_demo_synthesises_the_default_room_and_prints_its_summary(tmp_path, caps
                 "120",
                 "--heldout",
                 "0",
+                "--preset",
+                "preview",
             ]
         )
         == 0
