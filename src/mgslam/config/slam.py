@@ -49,8 +49,9 @@ def slam_preset(name: str) -> SlamConfig:
 
     ``default``: the tracker's default features (measured as accurate as the paper's counts and
     faster), CPU mapping settings (half resolution, 60 iterations per keyframe). ``paper``: the
-    paper's feature counts and full mapping schedule (slow on a CPU). ``preview``: a map in seconds (10 iterations per keyframe,
-    50 of refinement) to check a data set or the installation, not for quality.
+    paper's feature counts and full mapping schedule (slow on a CPU). ``preview``: a map in seconds
+    (10 iterations per keyframe, 50 of refinement) to check a data set or the installation, not for
+    quality.
     """
     if name == "default":
         return SlamConfig()
