@@ -212,17 +212,17 @@ class LocalMapper:
             pts = pts[self.map.points.alive[pts]]
             lns = np.unique(np.concatenate([k.line_lm[k.line_lm >= 0] for k in local]))
             lns = lns[self.map.lines.alive[lns]]
-            # Fixed: the neighbours of the local keyframes that see the most local landmarks.
-            around = {k for f in local for k in f.covisible} - local_ids
-            shared = {
-                k: int(
-                    np.isin(self.map.keyframes[k].point_lm, pts).sum()
-                    + np.isin(self.map.keyframes[k].line_lm, lns).sum()
-                )
-                for k in sorted(around)
-                if not self.map.keyframes[k].bad
-            }
-            fixed_ids = [k for k, n in sorted(shared.items(), key=lambda kv: -kv[1]) if n > 0]
+            # Fixed: the other keyframes that see the most local landmarks.
+            shared: dict[int, int] = {}
+            for kind, ids in ((POINT, pts), (LINE, lns)):
+                table = self.map.table(kind)
+                for lm in ids:
+                    for k in table.observations[lm]:
+                        if k not in local_ids:
+                            shared[k] = shared.get(k, 0) + 1
+            fixed_ids = [
+                k for k, _ in sorted(shared.items(), key=lambda kv: -kv[1]) if not self.map.keyframes[k].bad
+            ]
             frames = local + [self.map.keyframes[k] for k in fixed_ids[: c.local_ba_fixed_keyframes]]
             fixed = np.array([False] * len(local) + [True] * (len(frames) - len(local)))
             # The first keyframe anchors the gauge; else the oldest local keyframe does.
