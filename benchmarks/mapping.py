@@ -1,15 +1,16 @@
 """Benchmark of the mapping backend: time per iteration and per keyframe, PSNR and depth error reached.
 
-Maps keyframes of a ../shared/data sequence with its ground-truth poses (every ``--kf-every``-th
-frame of the first ``--frames``), runs the final refinement, then renders every keyframe
-("training views") and every 5th other frame ("non-keyframes") at the mapping resolution and at
-full resolution. Also times one mapping iteration (render + loss + backward) of the final map with
+Maps keyframes of a ../shared/data sequence (or ``--data DIR``) with its ground-truth poses, or
+those of ``--poses FILE`` (every ``--kf-every``-th frame of the first ``--frames``), runs the final
+refinement, then renders every keyframe ("training views"), every 5th other frame
+("non-keyframes") and the ``heldout/`` views when the folder has them, at the mapping resolution
+and at full resolution. Also times one mapping iteration (render + loss + backward) of the final map with
 the native ``cpu`` renderer against the pure-PyTorch reference in the same process, and (unless
 ``--quick``) sweeps the opacity pruning threshold. Prints tables, writes
 benchmarks/results/mapping.json.
 
     .venv/bin/python benchmarks/mapping.py [--quick] [--sequence icl_office_kt0] [--preset cpu]
-        [--frames 100] [--kf-every 10] [--set name=value ...]
+        [--frames 100] [--kf-every 10] [--set name=value ...] [--data DIR] [--poses FILE]
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ from mgslam.config import config_to_dict
 from mgslam.config.mapping import MAPPING_PRESETS, MappingConfig
 from mgslam.datasets import open_sequence
 from mgslam.eval.image import depth_l1_cm, psnr
+from mgslam.io.association import associate_timestamps
+from mgslam.io.trajectory import read_tum_trajectory
 from mgslam.mapping import Mapper
 from mgslam.mapping.keyframe_window import resize_depth
 from mgslam.mapping.losses import mapping_loss
@@ -87,6 +90,25 @@ def evaluate(mapper: Mapper, sequence, indices: list[int]) -> dict:
             scores[f"psnr_{suffix}_db"].append(psnr(out.color.clamp(0, 1).numpy(), rgb))
             scores[f"depth_l1_{suffix}_cm"].append(depth_l1_cm(expected_depth(out), depth))
     return {k: float(np.mean(v)) for k, v in scores.items()} | {"n_views": len(indices)}
+
+
+class PosedSequence:
+    """A sequence whose frames carry poses from a TUM file (matched by timestamp within 0.02 s)."""
+
+    def __init__(self, sequence, poses_path: Path) -> None:
+        timestamps, poses = read_tum_trajectory(poses_path)
+        frame_idx, pose_idx = associate_timestamps(sequence.timestamps, timestamps)
+        self.camera = sequence.camera
+        self._sequence = sequence
+        self._poses = {int(i): poses[j] for i, j in zip(frame_idx, pose_idx, strict=True)}
+        if len(self._poses) < len(sequence):
+            sys.exit(f"--poses {poses_path}: only {len(self._poses)} of {len(sequence)} frames have a pose")
+
+    def __len__(self) -> int:
+        return len(self._sequence)
+
+    def __getitem__(self, index: int):
+        return dataclasses.replace(self._sequence[index], world_from_cam=self._poses[index])
 
 
 def run_mapping(sequence, config: MappingConfig, keyframes: list[int], others: list[int], seed: int) -> dict:
@@ -154,6 +176,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE", help="MappingConfig overrides")
     parser.add_argument("--no-sweep", action="store_true", help="skip the pruning-threshold sweep")
+    parser.add_argument("--poses", type=Path, default=None, help="TUM trajectory to use instead of the GT")
     parser.add_argument("--output", type=Path, default=RESULTS)
     parser.add_argument("--save-ply", type=Path, default=None, help="also write the final map here")
     args = parser.parse_args()
@@ -163,6 +186,8 @@ def main() -> None:
     if not path.is_dir():
         sys.exit(f"benchmark needs {path} (../shared/data); not found")
     sequence = open_sequence(path)
+    if args.poses:
+        sequence = PosedSequence(sequence, args.poses)
     n_frames = min(args.frames or (40 if args.quick else 100), len(sequence))
     keyframes = list(range(0, n_frames, args.kf_every))
     others = [i for i in range(0, n_frames, 5) if i not in keyframes]
@@ -196,7 +221,8 @@ def main() -> None:
     print(
         f"mapping benchmark: {path.name}, frames 0-{n_frames - 1}, {len(keyframes)} keyframes (every "
         f"{args.kf_every}), preset {args.preset} {overrides or ''}, mapping at {cam.width}x{cam.height}, "
-        f"ground-truth poses; load average {load_before[0]:.1f} (2-core machine, shared)"
+        f"{'poses ' + args.poses.name if args.poses else 'ground-truth poses'}; "
+        f"load average {load_before[0]:.1f} (2-core machine, shared)"
     )
     print(f"{'':>24} {'PSNR map':>9} {'PSNR full':>9} {'depth map':>9} {'depth full':>10}")
     for name in ("train", "non_keyframes", "heldout"):

@@ -102,6 +102,10 @@ class Mapper:
         """Current number of Gaussians (lock-free, for progress displays)."""
         return len(self._map)
 
+    def keyframe_nbytes(self) -> int:
+        """Bytes of the stored keyframe images (kept at the larger of mapping and refinement size)."""
+        return self.keyframes.nbytes()
+
     def map_nbytes(self) -> int:
         """Bytes of the Gaussian parameters (what map.ply holds, without optimiser state); lock-free."""
         return self._map.nbytes()

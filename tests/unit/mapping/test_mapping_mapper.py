@@ -121,3 +121,17 @@ def test_icl_office_training_views_reach_25db_at_160x120(shared_sequence):
         target = mapper.keyframes[frame.index].targets(config, cam.width, cam.height)
         out = mapper.render_view(frame.world_from_cam, mapper.map_camera)
         assert _psnr(out, np.round(target.rgb.numpy() * 255)) >= 25.0, frame.index
+
+
+def test_half_resolution_mapping_with_full_resolution_refinement(wall):
+    config = replace(FAST, resolution_scale=0.5, refine_resolution_scale=1.0, refine_iters=3)
+    mapper = Mapper(wall.camera, config, seed=0)
+    stats = add(mapper, wall, 0, 0.0)
+    assert (mapper.map_camera.width, mapper.map_camera.height) == (32, 24)
+    assert stats["n_inserted"] == pytest.approx(32 * 24 / 8, rel=0.3)
+    assert mapper.keyframes[0].size == (64, 48)
+    assert mapper.keyframe_nbytes() == 64 * 48 * (3 + 4 + 1)
+    assert mapper.refine()["iters"] == 3
+    small = Mapper(wall.camera, replace(config, refine_resolution_scale=0.5), seed=0)
+    add(small, wall, 0, 0.0)
+    assert small.keyframes[0].size == (32, 24)
