@@ -157,10 +157,7 @@ class SlamSystem:
             if result.is_keyframe:
                 worker.send(
                     NewKeyframe(
-                        result.keyframe_id,
-                        frame,
-                        result.world_from_cam.copy(),
-                        getattr(result, "line_segments_px", None),
+                        result.keyframe_id, frame, result.world_from_cam.copy(), result.line_segments_px
                     )
                 )
             self._send_pose_updates(worker)

@@ -61,6 +61,8 @@ class TrackResult:
         is_keyframe: a keyframe was made from this frame; keyframe_id: its id, else None.
         timings_ms: wall-clock per stage of this frame (``extract``, ``track``, ``local_map``,
             ``keyframe``, ``total``; ``local_mapping`` when it ran synchronously).
+        line_segments_px: L×4 float32 fused line segments ``(x0, y0, x1, y1)`` of this frame in
+            pixels (the mapper re-weights their pixels, paper eq. map loss); None for a lost frame.
     """
 
     world_from_cam: np.ndarray
@@ -70,6 +72,7 @@ class TrackResult:
     is_keyframe: bool = False
     keyframe_id: int | None = None
     timings_ms: dict = field(default_factory=dict)
+    line_segments_px: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -244,6 +247,7 @@ class Tracker:
                 True,
                 kf.id,
                 timings,
+                features.lines.endpoints_px,
             )
 
         with self.timer.stage("track"):
@@ -292,6 +296,7 @@ class Tracker:
             kf is not None,
             None if kf is None else kf.id,
             timings,
+            cur.features.lines.endpoints_px,
         )
 
     def _unusable(self, frame: Frame) -> str | None:

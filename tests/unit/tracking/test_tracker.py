@@ -47,6 +47,10 @@ def test_tracks_36_frames_of_icl_within_1cm(icl):
     np.testing.assert_allclose(keyframes[0].world_from_cam, np.eye(4), atol=1e-12)
     assert len(points) > 500 and np.isfinite(points).all()
     assert {"extract", "track", "local_map", "total"} <= set(results[5].timings_ms)
+    # Keyframes hand their fused segments (px, inside the image) to the mapper's line loss.
+    segments = [r.line_segments_px for r in results if r.is_keyframe]
+    assert all(s.ndim == 2 and s.shape[1] == 4 for s in segments) and sum(len(s) for s in segments) > 10
+    assert all((s[:, 0::2] >= 0).all() and (s[:, 0::2] < icl.camera.width).all() for s in segments)
 
 
 def test_black_and_depthless_frames_are_lost_and_tracking_continues(icl):
