@@ -11,6 +11,7 @@ from mgslam.cli import main
 from mgslam.config.mapping import MappingConfig
 from mgslam.config.slam import SlamConfig
 from mgslam.datasets import open_sequence
+from mgslam.errors import MgslamError
 from mgslam.eval.trajectory import evaluate_trajectory_files
 from mgslam.io.ply_gaussians import read_gaussian_ply
 from mgslam.io.trajectory import read_tum_trajectory
@@ -86,3 +87,16 @@ def test_interrupted_run_leaves_outputs_and_resume_matches_full_run(small_room, 
         np.testing.assert_array_equal(
             getattr(resumed_map, field.name), getattr(full_map, field.name), err_msg=field.name
         )
+
+
+def test_realtime_mode_maps_every_keyframe_and_refuses_resume(small_room, tmp_path):
+    sequence = open_sequence(small_room)
+    run_dir = RunDirectory(tmp_path / "rt")
+    summary = SlamSystem(sequence, _config(mode="realtime"), run_dir).run(show_progress=False)
+    # Local mapping runs on its own thread here, so a frame may be tracked before the newest
+    # keyframe's landmarks exist (a few lost frames on this 320x240 scene; none offline).
+    assert summary.n_gaussians > 0 and summary.n_lost < summary.n_frames // 4
+    mapping = run_dir.read_metrics()["mapping"]
+    assert mapping["keyframes_mapped"] == summary.n_keyframes
+    with pytest.raises(MgslamError, match="offline"):
+        SlamSystem(sequence, _config(mode="realtime"), run_dir).run(resume=True, show_progress=False)
