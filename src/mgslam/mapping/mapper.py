@@ -4,7 +4,9 @@ For each keyframe the :class:`Mapper` resizes the images to the mapping resoluti
 Gaussians where the map does not yet cover the observed depth, then runs ``iters_per_keyframe``
 Adam steps, each rendering one view of the window (the new keyframe, its latest predecessors and
 random older keyframes) against colour, depth and semantic targets with line pixels re-weighted.
-3DGS densification runs every ``densify_every`` steps; transparent Gaussians are pruned at the end.
+3DGS densification runs every ``densify_every`` steps. Gaussians below ``prune_opacity`` are
+pruned *before* insertion (and before the final refinement), never as the last step, so that the
+holes a prune opens are filled by insertion and repaired by the optimisation that follows.
 
 Thread-safety: every public method takes the mapper's lock, so a viewer thread may call
 :meth:`Mapper.render_view` while the mapping thread optimises. Offline runs are deterministic for
@@ -162,11 +164,14 @@ class Mapper:
                 self.gaussian_map.scene_extent_m = extent
                 logger.info("mapping: scene extent %.2f m from keyframe %d", extent, kf_id)
             self.keyframes.add(keyframe)
+            n_pruned = prune(self._map, self.config)  # first, so that insertion fills what it opens
             n_inserted = self._insert(keyframe.kf_id, targets)
             window = self.keyframes.window(kf_id, self.config.window_recent, self.config.window_random,
                                            self.generator)
             n_iters = self.config.iters_per_keyframe if n_iters is None else int(n_iters)
-            stats = self._optimise(window, n_iters, cam, {kf_id: targets}, focus=kf_id)
+            stats = self._optimise(window, n_iters, cam, {kf_id: targets}, focus=kf_id,
+                                   final_prune_opacity=_DENSIFY_MIN_OPACITY)
+            stats["n_pruned"] += n_pruned
             stats.update(n_inserted=n_inserted, n_gaussians=len(self.gaussian_map))
             stats["ms"] = (time.perf_counter() - start) * 1e3
             return stats
@@ -190,12 +195,14 @@ class Mapper:
 
     def _optimise(self, window: list[int], n_iters: int, camera: Camera,
                   targets: dict[int, KeyframeTargets] | None, focus: int | None,
-                  densify_until: int | None = None, reset_every: int = 0) -> dict:
+                  densify_until: int | None = None, reset_every: int = 0,
+                  final_prune_opacity: float | None = None) -> dict:
         """``n_iters`` Adam steps over ``window`` rendered through ``camera``.
 
         ``focus`` gets ``current_fraction`` of the steps. ``targets`` caches loss targets by keyframe
         (filled on the way); with ``None`` they are rebuilt at every step (bounded memory). Densify
-        steps (and opacity resets every ``reset_every`` steps) happen before ``densify_until``.
+        steps (and opacity resets every ``reset_every`` steps) happen before ``densify_until``. The
+        closing prune uses ``final_prune_opacity`` (default ``config.prune_opacity``).
         """
         cfg = self.config
         gmap = self.gaussian_map
@@ -228,7 +235,7 @@ class Mapper:
                 grad_stats = GradientStats(len(gmap))
             if reset_every and (it + 1) % reset_every == 0 and it + 1 < densify_until:
                 reset_opacity(gmap, cfg.opacity_reset_value)
-        totals["n_pruned"] += prune(gmap, cfg)
+        totals["n_pruned"] += prune(gmap, cfg, opacity_threshold=final_prune_opacity)
         elapsed_ms = (time.perf_counter() - start) * 1e3
         totals.update(iters=n_iters, ms_per_iter=elapsed_ms / n_iters if n_iters else 0.0)
         return totals
@@ -268,8 +275,10 @@ class Mapper:
     def refine(self, n_iters: int | None = None) -> dict:
         """Final refinement over every keyframe at ``refine_resolution_scale`` (shuffled round robin).
 
+        It starts with the ``prune_opacity`` prune, so the optimisation can fill what it removes
+        (pruning last costs PSNR: nothing repairs the holes), and ends with the 3DGS 0.005 one.
         Densification (and opacity resets, every ``opacity_reset_every`` steps) runs during the first
-        half, as 3DGS does before its ``densify_until_iter``; the final prune uses ``prune_opacity``.
+        half, as 3DGS does before its ``densify_until_iter``.
         """
         with self._lock:
             n_iters = self.config.refine_iters if n_iters is None else int(n_iters)
@@ -277,9 +286,12 @@ class Mapper:
             if not ids or n_iters <= 0:
                 return {"iters": 0, "n_gaussians": len(self.gaussian_map), "ms": 0.0}
             start = time.perf_counter()
+            n_pruned = prune(self._map, self.config)
             order = [ids[i] for i in torch.randperm(len(ids), generator=self.generator).tolist()]
             stats = self._optimise(order, n_iters, self.refine_camera, None, focus=None,
-                                   densify_until=n_iters // 2, reset_every=self.config.opacity_reset_every)
+                                   densify_until=n_iters // 2, reset_every=self.config.opacity_reset_every,
+                                   final_prune_opacity=_DENSIFY_MIN_OPACITY)
+            stats["n_pruned"] += n_pruned
             stats.update(n_gaussians=len(self.gaussian_map), ms=(time.perf_counter() - start) * 1e3)
             return stats
 
