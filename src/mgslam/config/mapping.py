@@ -96,7 +96,9 @@ class MappingConfig:
     )
     max_gaussians: int = doc_field(2_000_000, "densification stops when the map holds this many Gaussians")
     prune_opacity: float = doc_field(
-        0.6, "after a keyframe's optimisation, mature Gaussians below this opacity are removed (paper 0.6)"
+        0.1,
+        "before each insertion and the refinement, mature Gaussians below this opacity are removed "
+        "(paper 0.6; 0.1 measured +1.3 dB full-resolution PSNR on icl_office_kt0, benchmarks/mapping.py)",
     )
     prune_min_age_iters: int = doc_field(
         100, "a Gaussian is pruned by opacity only this many iterations after insertion or opacity reset"
@@ -151,9 +153,10 @@ class MappingConfig:
              "must be auto, cpu, torch or gsplat")
 
 
-#: Named presets: ``paper`` is the paper's table; ``cpu`` the 2-core-CPU setting (half resolution,
-#: fewer iterations) that ``benchmarks/mapping.py`` measures.
+#: Named presets: ``paper`` is the paper's table (and its 0.6 pruning threshold); ``cpu`` the
+#: 2-core-CPU setting (half-resolution keyframe optimisation, fewer iterations, a full-resolution
+#: refinement) that ``benchmarks/mapping.py`` measures.
 MAPPING_PRESETS: dict[str, MappingConfig] = {
-    "paper": MappingConfig(),
-    "cpu": replace(MappingConfig(), resolution_scale=0.5, iters_per_keyframe=60, refine_iters=600),
+    "paper": replace(MappingConfig(), prune_opacity=0.6),
+    "cpu": replace(MappingConfig(), resolution_scale=0.5, iters_per_keyframe=60, refine_iters=1000),
 }
