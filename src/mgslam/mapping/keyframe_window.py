@@ -161,9 +161,9 @@ class KeyframeStore:
         self._keyframes[keyframe.kf_id] = keyframe
 
     def nbytes(self) -> int:
-        """Bytes of the stored images."""
+        """Bytes of the stored images (safe to call while another thread adds keyframes)."""
         total = 0
-        for kf in self._keyframes.values():
+        for kf in list(self._keyframes.values()):
             total += kf.rgb.nbytes + kf.depth_m.nbytes
             total += 0 if kf.semantics is None else kf.semantics.nbytes
             total += 0 if kf.segments_px is None else kf.segments_px.nbytes

@@ -9,7 +9,9 @@ pruned *before* insertion (and before the final refinement), never as the last s
 holes a prune opens are filled by insertion and repaired by the optimisation that follows.
 
 Thread-safety: every public method takes the mapper's lock, so a viewer thread may call
-:meth:`Mapper.render_view` while the mapping thread optimises. Offline runs are deterministic for
+:meth:`Mapper.render_view` while the mapping thread optimises; the size queries
+(``n_gaussians``, ``map_nbytes``, ``keyframe_nbytes``) and the ``gaussian_map`` property do not
+wait for it. Offline runs are deterministic for
 a given seed (one CPU ``torch.Generator`` drives every random choice).
 """
 
