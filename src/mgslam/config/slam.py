@@ -64,8 +64,3 @@ def slam_preset(name: str) -> SlamConfig:
 
 
 SLAM_PRESETS = ("default", "paper", "preview")
-
-
-def with_overrides(config: SlamConfig, **changes) -> SlamConfig:
-    """``config`` with top-level fields replaced (validated again)."""
-    return dataclasses.replace(config, **changes)
