@@ -16,6 +16,7 @@ from scipy.interpolate import CubicSpline
 from scipy.ndimage import distance_transform_edt
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
+from scipy.spatial.transform import Rotation
 
 from mgslam.datasets.synthetic.scene import DoorStop, RoomStop, Scene
 from mgslam.errors import DatasetError
@@ -325,35 +326,35 @@ def _progress(rng: np.random.Generator, n_frames: int, closed: bool) -> np.ndarr
 
 
 def heldout_candidates(
-    scene: Scene,
     free: FreeSpace,
-    trajectory_xyz: np.ndarray,
+    trajectory: np.ndarray,
     rng: np.random.Generator,
     n: int,
-    min_offset_m: float = 0.35,
+    offset_m: tuple[float, float] = (0.2, 0.4),
+    turn_deg: float = 15.0,
 ) -> np.ndarray:
-    """Up to ``n`` candidate ``manhattan_from_cam`` poses off the trajectory (N×4×4).
+    """Up to ``n`` candidate ``manhattan_from_cam`` poses beside the trajectory (N×4×4).
 
-    Positions are in the rooms the tour visits, at least ``min_offset_m`` from every trajectory
-    position and ``WAYPOINT_CLEARANCE_M`` from walls and furniture; they look across the room.
+    Each starts from a random trajectory pose (N×4×4 ``trajectory``), steps ``offset_m`` sideways
+    or up/down and turns up to ``turn_deg`` about the camera's x and y axes: a new viewpoint of the
+    part of the room that pose saw. Candidates keep ``offset_m[0]`` from every trajectory position
+    and ``PATH_CLEARANCE_M`` from walls and furniture.
     """
-    visited = sorted({stop.room for stop in scene.tour.stops if isinstance(stop, RoomStop)})
+    positions = trajectory[:, :3, 3]
     poses = []
     for _attempt in range(200 * max(n, 1)):
         if len(poses) == n:
             break
-        room = scene.rooms[visited[int(rng.integers(len(visited)))]]
-        xy = rng.uniform(room.lo_m, room.hi_m)
-        height = rng.uniform(0.9, 1.9)
-        xyz = np.array([*xy, height])
-        if free.clearance(xy[None])[0] < WAYPOINT_CLEARANCE_M:
+        base = trajectory[int(rng.integers(len(trajectory)))]
+        direction = rng.normal(size=3) * np.array([1.0, 1.0, 0.4])
+        xyz = base[:3, 3] + direction / np.linalg.norm(direction) * rng.uniform(*offset_m)
+        if free.clearance(xyz[None, :2])[0] < PATH_CLEARANCE_M:
             continue
-        if np.linalg.norm(trajectory_xyz - xyz, axis=1).min() < min_offset_m:
+        if np.linalg.norm(positions - xyz, axis=1).min() < offset_m[0]:
             continue
-        to_centre = room.centre_m - xy
-        yaw = np.arctan2(to_centre[1], to_centre[0]) + np.deg2rad(rng.uniform(-60, 60))
+        turn = Rotation.from_euler("xy", rng.uniform(-turn_deg, turn_deg, 2), degrees=True).as_matrix()
         pose = np.eye(4)
-        pose[:3, :3] = look_rotation(np.array([yaw]), np.deg2rad([rng.uniform(-30, -5)]), np.zeros(1))[0]
+        pose[:3, :3] = base[:3, :3] @ turn
         pose[:3, 3] = xyz
         poses.append(pose)
     return np.asarray(poses).reshape(-1, 4, 4)

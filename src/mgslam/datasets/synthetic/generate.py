@@ -22,6 +22,7 @@ import numpy as np
 from mgslam.config import dump_yaml
 from mgslam.datasets.synthetic.camera_path import FreeSpace, heldout_candidates, plan_path
 from mgslam.datasets.synthetic.config import SynthConfig
+from mgslam.datasets.synthetic.coverage import ObservedSurface
 from mgslam.datasets.synthetic.noise import add_depth_noise
 from mgslam.datasets.synthetic.ply import write_labelled_mesh_ply
 from mgslam.datasets.synthetic.presets import PRESETS
@@ -43,6 +44,8 @@ from mgslam.utils.atomic import atomic_write_text
 logger = logging.getLogger(__name__)
 ORB_EVERY = 10
 HELDOUT_MIN_MEDIAN_DEPTH_M = 1.0
+#: share of a held-out view's surface that the trajectory must have observed (see coverage.py)
+HELDOUT_MIN_COVERAGE = 0.99
 
 
 def synth_camera(config: SynthConfig) -> Camera:
@@ -149,18 +152,41 @@ def _run_frames(
 
 
 def _select_heldout(
-    config: SynthConfig, scene: Scene, free: FreeSpace, renderer: Renderer, trajectory_m: np.ndarray
-) -> np.ndarray:
-    """Held-out poses off the trajectory whose view is open (median depth above 1 m, few near pixels)."""
+    config: SynthConfig, scene: Scene, free: FreeSpace, renderer: Renderer, trajectory: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Held-out poses off the trajectory (K×4×4, Manhattan frame) and the coverage of each (K).
+
+    A candidate's view must be open (median depth above 1 m, few near pixels); candidates whose
+    surface the trajectory observed (coverage >= ``HELDOUT_MIN_COVERAGE``) are taken first, in the
+    order drawn; when too few are, the best covered of the rest fill up, with a warning.
+    """
     rng = np.random.default_rng([config.seed, 2])
-    chosen: list[np.ndarray] = []
-    for pose in heldout_candidates(scene, free, trajectory_m, rng, 4 * config.heldout_views):
-        if len(chosen) == config.heldout_views:
-            break
+    if config.heldout_views == 0:
+        return np.zeros((0, 4, 4)), np.zeros(0)
+    n = config.depth_noise
+    observed = ObservedSurface(renderer, trajectory, n.min_depth_m, n.max_depth_m)
+    candidates, coverage = [], []
+    for pose in heldout_candidates(free, trajectory, rng, 8 * config.heldout_views):
         depth = renderer.cast(pose)["t"]
         if np.median(depth) > HELDOUT_MIN_MEDIAN_DEPTH_M and np.mean((depth > 0) & (depth < 0.5)) < 0.02:
-            chosen.append(pose)
-    return np.asarray(chosen).reshape(-1, 4, 4)
+            candidates.append(pose)
+            coverage.append(observed.coverage(pose))
+            if sum(c >= HELDOUT_MIN_COVERAGE for c in coverage) == config.heldout_views:
+                break
+    coverage_arr = np.asarray(coverage)
+    good = np.flatnonzero(coverage_arr >= HELDOUT_MIN_COVERAGE)
+    rest = np.setdiff1d(np.arange(len(candidates)), good)
+    rest = rest[np.argsort(-coverage_arr[rest], kind="stable")]
+    chosen = np.concatenate([good, rest])[: config.heldout_views].astype(np.int64)
+    if len(good) < config.heldout_views:
+        logger.warning(
+            "only %d of %d held-out views see surfaces the trajectory observed (>= %.0f%% covered)",
+            len(good),
+            config.heldout_views,
+            100 * HELDOUT_MIN_COVERAGE,
+        )
+    poses = np.asarray(candidates).reshape(-1, 4, 4)[chosen]
+    return poses, coverage_arr[chosen] if len(chosen) else np.zeros(0)
 
 
 def _world(scene: Scene, manhattan_from_cam: np.ndarray) -> np.ndarray:
@@ -180,7 +206,15 @@ def _noise_text(config: SynthConfig, heldout: bool) -> str:
     )
 
 
-def _readme(config: SynthConfig, scene: Scene, camera: Camera, n_frames: int, heldout: bool) -> str:
+def _readme(
+    config: SynthConfig,
+    scene: Scene,
+    camera: Camera,
+    n_frames: int,
+    heldout_coverage: np.ndarray | None = None,
+) -> str:
+    """The data set's README; ``heldout_coverage`` (one share per view) makes it the held-out one."""
+    heldout = heldout_coverage is not None
     kind = "held-out views (off the trajectory, noise-free depth)" if heldout else "trajectory frames"
     classes = ", ".join(f"{v} {k}" for k, v in SEMANTIC_CLASSES.items())
     rows = [
@@ -200,6 +234,9 @@ def _readme(config: SynthConfig, scene: Scene, camera: Camera, n_frames: int, he
         ("ground truth", "`groundtruth.txt`, TUM, camera-to-world, OpenCV axes (x right, y down, z forward)"),
         ("rooms", f"{', '.join(r.name for r in scene.rooms)}; {len(scene.doors)} door(s)"),
     ]
+    if heldout:
+        shares = ", ".join(f"{100 * c:.0f}%" for c in heldout_coverage)
+        rows.append(("coverage", f"share of each view's surface the trajectory's depth observed: {shares}"))
     command = f"mgslam synth --preset {config.preset} --seed {config.seed}"
     lines = [
         f"# synthetic {config.preset} (seed {config.seed}) — {kind}",
@@ -278,7 +315,7 @@ def _generate(
     )
 
     with timer.stage("heldout"):
-        heldout = _select_heldout(config, scene, free, renderer, path.manhattan_from_cam[:, :3, 3])
+        heldout, coverage = _select_heldout(config, scene, free, renderer, path.manhattan_from_cam)
         if len(heldout) < config.heldout_views:
             logger.warning(
                 "only %d of %d held-out views found off the trajectory", len(heldout), config.heldout_views
@@ -288,16 +325,16 @@ def _generate(
             make_frame_folders(heldout_folder)
             heldout_job = _FrameJob(config, scene, renderer, grid, heldout_folder)
             _run_frames(heldout_job, heldout, False, False, config.write_threads, None, StageTimer())
-    summary = _summary(config, scene, path.length_m, grid, results, len(heldout))
+    summary = _summary(config, scene, path.length_m, grid, results, coverage)
     with timer.stage("files"):
         title = f"synthetic {config.preset} seed {config.seed} (mgslam synth)"
         trajectory = _world(scene, path.manhattan_from_cam)
-        readme = _readme(config, scene, camera, n_frames, heldout=False)
+        readme = _readme(config, scene, camera, n_frames)
         write_sequence_metadata(
             staging, camera, config.depth_scale, path.timestamps_s, trajectory, title, readme
         )
         if len(heldout):
-            readme = _readme(config, scene, camera, len(heldout), heldout=True)
+            readme = _readme(config, scene, camera, len(heldout), coverage)
             timestamps = np.arange(len(heldout)) / config.fps
             write_sequence_metadata(
                 heldout_folder,
@@ -318,7 +355,7 @@ def _summary(
     length_m: float,
     grid: FloorGrid,
     results: list[_FrameResult],
-    n_heldout: int,
+    heldout_coverage: np.ndarray,
 ) -> SynthSummary:
     counts = np.sum([r.material_counts for r in results], axis=0)[1:]
     share = counts / max(1, counts.sum())
@@ -331,7 +368,8 @@ def _summary(
         preset=config.preset,
         seed=config.seed,
         frames=len(results),
-        heldout_views=n_heldout,
+        heldout_views=len(heldout_coverage),
+        heldout_min_coverage=float(heldout_coverage.min()) if len(heldout_coverage) else 0.0,
         width=config.width,
         height=config.height,
         extent_m=tuple(float(v) for v in hi - lo),

@@ -57,6 +57,7 @@ class SynthSummary:
     seed: int
     frames: int
     heldout_views: int
+    heldout_min_coverage: float  # least share of a held-out view's surface the trajectory observed
     width: int
     height: int
     extent_m: tuple[float, float, float]
@@ -75,7 +76,12 @@ class SynthSummary:
         noise = "on" if self.noise else "off"
         return [
             f"preset            {self.preset} (seed {self.seed}, depth noise {noise})",
-            f"frames            {self.frames} + {self.heldout_views} held-out views",
+            f"frames            {self.frames} + {self.heldout_views} held-out views"
+            + (
+                f" (>= {100 * self.heldout_min_coverage:.0f}% of their surface observed)"
+                if self.heldout_views
+                else ""
+            ),
             f"resolution        {self.width}x{self.height}",
             f"extent            {x:.2f} x {y:.2f} x {z:.2f} m (Manhattan frame)",
             f"camera path       {self.path_length_m:.2f} m",

@@ -10,6 +10,7 @@ from tests.unit.datasets.synthetic.conftest import small_config
 from mgslam.datasets import open_sequence
 from mgslam.datasets.synthetic import PRESETS, build_scene, read_labelled_mesh_ply
 from mgslam.datasets.synthetic.camera_path import PATH_CLEARANCE_M, FreeSpace, plan_path
+from mgslam.datasets.synthetic.coverage import ObservedSurface
 from mgslam.datasets.synthetic.generate import synth_camera
 from mgslam.datasets.synthetic.ply import write_labelled_mesh_ply
 from mgslam.datasets.synthetic.raycast import Renderer
@@ -49,11 +50,27 @@ def test_heldout_views_exist_and_are_off_the_trajectory(clean_room):
     seq = open_sequence(path)
     heldout = seq.heldout()
     assert summary.heldout_views == len(heldout) == 4
+    # 24 frames see little of the room; the default 300-frame room reaches HELDOUT_MIN_COVERAGE.
+    assert summary.heldout_min_coverage > 0.9
+    assert "| coverage |" in (path / "heldout" / "README.md").read_text()
     centres = np.array([f.world_from_cam[:3, 3] for f in seq])
     for frame in heldout:
-        assert np.linalg.norm(centres - frame.world_from_cam[:3, 3], axis=1).min() > 0.3
+        assert np.linalg.norm(centres - frame.world_from_cam[:3, 3], axis=1).min() >= 0.2
         assert frame.semantics is not None and np.mean(frame.depth > 0) > 0.95
         assert np.median(frame.depth) > 1.0
+
+
+def test_observed_surface_covers_the_trajectory_views_and_not_the_view_behind():
+    scene = build_scene(small_config(preset="room", seed=0))
+    renderer = Renderer(scene, synth_camera(small_config()), shadows=False)
+    poses = plan_path(scene, 20, 30.0, np.random.default_rng(0), FreeSpace(scene)).manhattan_from_cam
+    observed = ObservedSurface(renderer, poses[:10], 0.3, 6.0, every=1)
+    assert observed.coverage(poses[4]) == 1.0  # a pose it was built from
+    behind = poses[4].copy()
+    behind[:3, :3] = poses[4][:3, :3] @ np.diag([-1.0, 1.0, -1.0])  # turned round on the spot
+    assert observed.coverage(behind) < 0.5
+    near_only = ObservedSurface(renderer, poses[:10], 0.3, 0.31, every=1)
+    assert near_only.coverage(poses[4]) < 0.05  # points beyond the sensor range were not observed
 
 
 def test_barycentrics_interpolate_the_hit_triangle():
