@@ -67,13 +67,6 @@ def parse_overrides(items: list[str]) -> dict:
     return out
 
 
-def expected_depth(out) -> np.ndarray:
-    """Rendered depth divided by alpha (metres), 0 where alpha < 0.5."""
-    alpha = out.alpha.detach().numpy()
-    depth = out.depth.detach().numpy() / np.maximum(alpha, 1e-6)
-    return np.where(alpha >= 0.5, depth, 0.0)
-
-
 def evaluate(mapper: Mapper, sequence, indices: list[int]) -> dict:
     """Mean PSNR (dB) and depth L1 (cm, expected depth) at mapping and at full resolution."""
     cam = mapper.map_camera
@@ -88,7 +81,7 @@ def evaluate(mapper: Mapper, sequence, indices: list[int]) -> dict:
         ):
             out = mapper.render_view(frame.world_from_cam, camera)
             scores[f"psnr_{suffix}_db"].append(psnr(out.color.clamp(0, 1).numpy(), rgb))
-            scores[f"depth_l1_{suffix}_cm"].append(depth_l1_cm(expected_depth(out), depth))
+            scores[f"depth_l1_{suffix}_cm"].append(depth_l1_cm(out.expected_depth().detach().numpy(), depth))
     return {k: float(np.mean(v)) for k, v in scores.items()} | {"n_views": len(indices)}
 
 

@@ -17,7 +17,8 @@ frame), ``keyframes.txt`` (TUM, the keyframes' final poses) and ``map.ply`` (3DG
 Colour metrics are taken on the *valid* pixels: captured pixels that are not pure black (this
 drops the black border that undistortion leaves; every pixel when none is black). Depth L1 is
 taken on pixels with a valid depth in both the capture and the render; the rendered depth is the
-alpha-blended depth the mapper optimises against the captured one.
+expected depth (:meth:`mgslam.render.RenderOutput.expected_depth`: the alpha-blended depth divided
+by alpha, where alpha >= 0.5), the depth the mapper's alpha-weighted depth loss fits to the capture.
 
 Results are a JSON-ready dict; :func:`evaluate_run` merges it into ``metrics.json`` under the key
 ``"evaluation"``. Infinite values (the PSNR of an exact render) are written as the string ``"inf"``
@@ -77,7 +78,10 @@ VIEW_GROUPS = {
 }
 #: Description of the pixels colour metrics are taken on (see the module docstring).
 COLOUR_MASK_RULE = "captured pixels that are not pure black (all pixels when every one is)"
-DEPTH_RULE = "alpha-blended rendered depth against captured depth, pixels valid in both"
+DEPTH_RULE = (
+    "expected rendered depth (alpha-blended depth / alpha, where alpha >= 0.5) against captured depth, "
+    "pixels valid in both"
+)
 
 
 @dataclass
@@ -337,7 +341,7 @@ def render_view(
     with torch.no_grad():
         out = render(run.gaussians, camera, spec.world_from_cam, background=run.background, backend=backend)
     rgb = out.color.clamp(0.0, 1.0).numpy().astype(np.float64)
-    return RenderedView(spec, frame, rgb, out.depth.numpy().astype(np.float64))
+    return RenderedView(spec, frame, rgb, out.expected_depth().numpy().astype(np.float64))
 
 
 def colour_mask(rgb: np.ndarray) -> np.ndarray | None:

@@ -54,6 +54,10 @@ class GaussianParams:
         return int(self.means.shape[0])
 
 
+#: Pixels with less accumulated opacity have no expected depth (see RenderOutput.expected_depth).
+EXPECTED_DEPTH_MIN_ALPHA = 0.5
+
+
 @dataclass
 class RenderOutput:
     """One rendered view (H×W images, per-Gaussian N vectors).
@@ -79,3 +83,12 @@ class RenderOutput:
     visible: torch.Tensor
     n_contrib: torch.Tensor
     means2d: torch.Tensor
+
+    def expected_depth(self, min_alpha: float = EXPECTED_DEPTH_MIN_ALPHA) -> torch.Tensor:
+        """H×W expected depth of the surface, ``depth / alpha`` (metres), 0 where ``alpha < min_alpha``.
+
+        This is the depth the mapper's (alpha-weighted) depth loss fits to the observation; the raw
+        blend ``depth`` falls short of the surface by ``(1 - alpha) z``.
+        """
+        covered = self.alpha >= min_alpha
+        return torch.where(covered, self.depth / self.alpha.clamp_min(1e-6), torch.zeros_like(self.depth))

@@ -81,7 +81,7 @@ def _write_frames(root: Path, gaussians: GaussianParams, poses: np.ndarray, stam
             out = render(gaussians, CAMERA, pose)
         rgb = np.round(out.color.clamp(0, 1).numpy() * 255).astype(np.uint8)
         write_rgb(root / "rgb" / f"{i:06d}.png", rgb)
-        write_depth_png(root / "depth" / f"{i:06d}.png", out.depth.numpy(), DEPTH_SCALE)
+        write_depth_png(root / "depth" / f"{i:06d}.png", out.expected_depth().numpy(), DEPTH_SCALE)
     write_tum_trajectory(root / "groundtruth.txt", stamps, poses)
     intrinsics = {
         "fx": CAMERA.fx,

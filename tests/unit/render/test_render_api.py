@@ -54,6 +54,12 @@ def test_single_isotropic_gaussian_matches_closed_form(backend):
     torch.testing.assert_close(out.color[23, 31], o * torch.tensor([1.0, 0.5, 0.25]), rtol=1e-5, atol=0)
     assert int(out.radii_px[0]) == radius and int(out.n_contrib[23, 31]) == 1
     torch.testing.assert_close(out.means2d[0], torch.tensor([31.0, 23.0]))
+    # The expected depth is the surface's z wherever alpha >= 0.5, and 0 where it is less.
+    expected = out.expected_depth()
+    covered = out.alpha >= 0.5
+    assert covered.any() and (~covered & (out.alpha > 0)).any()
+    torch.testing.assert_close(expected[covered], torch.full_like(expected[covered], z), rtol=1e-5, atol=0)
+    assert torch.all(expected[~covered] == 0)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

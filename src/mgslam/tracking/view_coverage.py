@@ -1,0 +1,78 @@
+"""How much of the current view the latest keyframes saw, from depth: a keyframe trigger for mapping.
+
+ORB-SLAM's keyframe policy counts tracked features, so a camera panning along a plain wall (few
+features, all still tracked) inserts no keyframe while the Gaussian map never sees the wall.
+:class:`ViewCoverage` keeps a coarse depth grid of the last few keyframes; a frame's grid points
+(back-projected with its depth and pose) count as *seen* when one of those keyframes sees them:
+in its image, in front of it and within a relative depth tolerance of its own depth there (not
+occluded, not beyond its valid depth).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from mgslam.types import Camera
+
+GRID_COLUMNS = 40
+
+
+class ViewCoverage:
+    """Coarse depth grids (about ``GRID_COLUMNS`` wide) of the last ``n_keyframes`` keyframes.
+
+    Args:
+        camera: intrinsics of the frames.
+        n_keyframes: how many recent keyframes count as having seen a point.
+        depth_tolerance_rel: a point is seen by a keyframe when its depth there is within this
+            fraction of the keyframe's own depth at that pixel.
+    """
+
+    def __init__(self, camera: Camera, n_keyframes: int = 3, depth_tolerance_rel: float = 0.05) -> None:
+        self.camera = camera
+        self.depth_tolerance_rel = depth_tolerance_rel
+        self._step = max(1, camera.width // GRID_COLUMNS)
+        v, u = np.mgrid[0 : camera.height : self._step, 0 : camera.width : self._step].astype(np.float64)
+        self._rays = np.stack([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy], axis=-1)
+        self._keyframes: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=n_keyframes)
+
+    def _grid(self, depth_m: np.ndarray) -> np.ndarray:
+        return np.asarray(depth_m, np.float64)[:: self._step, :: self._step]
+
+    def add_keyframe(self, depth_m: np.ndarray, world_from_cam: np.ndarray) -> None:
+        """Remembers a keyframe: its H×W depth (metres, 0 = invalid) and 4×4 pose."""
+        self._keyframes.append((self._grid(depth_m), np.linalg.inv(world_from_cam)))
+
+    def seen_fraction(self, depth_m: np.ndarray, world_from_cam: np.ndarray) -> float:
+        """Share (0..1) of a frame's valid grid points that a remembered keyframe sees.
+
+        Args:
+            depth_m: H×W depth of the frame (metres, 0 = invalid).
+            world_from_cam: 4×4 estimated pose of the frame.
+
+        Returns:
+            1.0 when nothing is remembered yet or the frame has no valid depth.
+        """
+        grid = self._grid(depth_m)
+        valid = grid > 0
+        if not self._keyframes or not valid.any():
+            return 1.0
+        z = grid[valid]
+        in_cam = np.column_stack([self._rays[valid] * z[:, None], z])
+        in_world = in_cam @ world_from_cam[:3, :3].T + world_from_cam[:3, 3]
+        seen = np.zeros(len(z), bool)
+        c = self.camera
+        for kf_grid, kf_from_world in self._keyframes:
+            p = in_world @ kf_from_world[:3, :3].T + kf_from_world[:3, 3]
+            zk = p[:, 2]
+            front = zk > 1e-6
+            u = c.fx * p[:, 0] / np.where(front, zk, 1.0) + c.cx
+            v = c.fy * p[:, 1] / np.where(front, zk, 1.0) + c.cy
+            col = np.rint(u / self._step).astype(np.int64)
+            row = np.rint(v / self._step).astype(np.int64)
+            inside = front & (col >= 0) & (col < kf_grid.shape[1]) & (row >= 0) & (row < kf_grid.shape[0])
+            kf_depth = np.zeros(len(z))
+            kf_depth[inside] = kf_grid[row[inside], col[inside]]
+            seen |= inside & (kf_depth > 0) & (np.abs(zk - kf_depth) <= self.depth_tolerance_rel * kf_depth)
+        return float(seen.mean())
