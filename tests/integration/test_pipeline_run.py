@@ -16,7 +16,7 @@ from mgslam.eval.trajectory import evaluate_trajectory_files
 from mgslam.io.ply_gaussians import read_gaussian_ply
 from mgslam.io.trajectory import read_tum_trajectory
 from mgslam.pipeline.run_dir import RunDirectory
-from mgslam.pipeline.system import SlamSystem
+from mgslam.pipeline.system import MEMORY_EVERY_FRAMES, SlamSystem
 
 TINY_MAPPING = MappingConfig(resolution_scale=0.5, iters_per_keyframe=4, refine_iters=6, densify_every=0)
 
@@ -96,7 +96,12 @@ def test_realtime_mode_maps_every_keyframe_and_refuses_resume(small_room, tmp_pa
     # Local mapping runs on its own thread here, so a frame may be tracked before the newest
     # keyframe's landmarks exist (a few lost frames on this 320x240 scene; none offline).
     assert summary.n_gaussians > 0 and summary.n_lost < summary.n_frames // 4
-    mapping = run_dir.read_metrics()["mapping"]
-    assert mapping["keyframes_mapped"] == summary.n_keyframes
+    metrics = run_dir.read_metrics()
+    assert metrics["mapping"]["keyframes_mapped"] == summary.n_keyframes
+    # Memory is sampled every MEMORY_EVERY_FRAMES frames: frame 0 only on this 40-frame run.
+    memory = metrics["memory"]
+    assert [s["frame_index"] for s in memory["samples"]] == list(range(0, 40, MEMORY_EVERY_FRAMES))
+    assert 0 < memory["samples"][0]["rss_mb"] <= memory["peak_rss_mb"]
+    assert memory["samples"][0]["keyframe_images_mb"] >= 0
     with pytest.raises(MgslamError, match="offline"):
         SlamSystem(sequence, _config(mode="realtime"), run_dir).run(resume=True, show_progress=False)

@@ -27,10 +27,13 @@ from mgslam.pipeline.progress import RunProgress
 from mgslam.pipeline.run_dir import RunDirectory
 from mgslam.tracking import STATE_LOST, Tracker
 from mgslam.utils.atomic import atomic_write_text
+from mgslam.utils.memory import peak_resident_bytes, resident_bytes
 
 logger = logging.getLogger(__name__)
 
 STATE_SKIPPED = "skipped"
+#: The run's memory is sampled every this many frames (metrics.json ``memory``).
+MEMORY_EVERY_FRAMES = 50
 
 
 @dataclass
@@ -69,6 +72,7 @@ class SlamSystem:
         )
         self._skipped: list[tuple[int, float]] = []
         self._tracking_s = 0.0
+        self._memory: list[dict] = []
 
     def _frame_indices(self) -> list[int]:
         indices = list(range(0, len(self.sequence), self.config.frame_stride))
@@ -161,6 +165,8 @@ class SlamSystem:
                     )
                 )
             self._send_pose_updates(worker)
+        if len(self._memory) * MEMORY_EVERY_FRAMES <= index // self.config.frame_stride:
+            self._sample_memory(index)
         progress.advance(
             state=result.state,
             keyframes=len(self.tracker.keyframes()),
@@ -168,6 +174,14 @@ class SlamSystem:
             track_ms=sum(result.timings_ms.values()),
             map_backlog=worker.backlog if worker is not None else 0,
         )
+
+    def _sample_memory(self, frame_index: int) -> None:
+        """Records the process's resident memory beside what the map and its keyframes hold (MB)."""
+        sample = {"frame_index": frame_index, "rss_mb": resident_bytes() / 2**20}
+        if self.mapper is not None:
+            sample["map_mb"] = self.mapper.map_nbytes() / 2**20
+            sample["keyframe_images_mb"] = self.mapper.keyframe_nbytes() / 2**20
+        self._memory.append(sample)
 
     def _send_pose_updates(self, worker: MappingWorker | None) -> None:
         updates = self.tracker.pop_pose_updates()
@@ -221,6 +235,11 @@ class SlamSystem:
         metrics = {
             "run": dataclasses.asdict(summary) | {"complete": final, "dataset": str(self.sequence.path)},
             "timings_ms": {"tracking": timings},
+            "memory": {
+                "peak_rss_mb": peak_resident_bytes() / 2**20,
+                "every_frames": MEMORY_EVERY_FRAMES,
+                "samples": self._memory,
+            },
         }
         if self.mapper is not None and worker is not None:
             kf_stats = worker.keyframe_stats
