@@ -12,6 +12,7 @@ from mgslam.config.mapping import MappingConfig
 from mgslam.config.slam import SlamConfig
 from mgslam.datasets import open_sequence
 from mgslam.errors import MgslamError
+from mgslam.eval.run_evaluation import evaluate_run
 from mgslam.eval.trajectory import evaluate_trajectory_files
 from mgslam.io.ply_gaussians import read_gaussian_ply
 from mgslam.io.trajectory import read_tum_trajectory
@@ -103,5 +104,11 @@ def test_realtime_mode_maps_every_keyframe_and_refuses_resume(small_room, tmp_pa
     assert [s["frame_index"] for s in memory["samples"]] == list(range(0, 40, MEMORY_EVERY_FRAMES))
     assert 0 < memory["samples"][0]["rss_mb"] <= memory["peak_rss_mb"]
     assert memory["samples"][0]["keyframe_images_mb"] >= 0
+    # The synthetic room has its scene mesh: depth is scored against the true surface too; the
+    # held-out views' captured depth is noise-free, so both figures agree there.
+    groups = evaluate_run(run_dir.root, sequence, write_metrics=False)["rendering"]["groups"]
+    assert groups["training_views"]["true_depth_l1_cm"] < groups["training_views"]["depth_l1_cm"]
+    heldout = groups["heldout_views"]
+    assert heldout["true_depth_l1_cm"] == pytest.approx(heldout["depth_l1_cm"], abs=0.05)
     with pytest.raises(MgslamError, match="offline"):
         SlamSystem(sequence, _config(mode="realtime"), run_dir).run(resume=True, show_progress=False)

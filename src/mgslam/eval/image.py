@@ -124,12 +124,14 @@ def depth_l1_cm(
 @dataclass(frozen=True)
 class ImageMetrics:
     """Metrics of one rendered view. ``lpips`` is None when its weights are not installed;
-    ``depth_l1_cm`` is None when no depth was compared."""
+    ``depth_l1_cm`` (against the captured depth) and ``true_depth_l1_cm`` (against the true
+    surface, data sets with a scene mesh) are None when that depth was not compared."""
 
     psnr_db: float
     ssim: float
     depth_l1_cm: float | None = None
     lpips: float | None = None
+    true_depth_l1_cm: float | None = None
 
 
 def evaluate_view(
@@ -139,18 +141,26 @@ def evaluate_view(
     mask: np.ndarray | None = None,
     rendered_depth_m: np.ndarray | None = None,
     reference_depth_m: np.ndarray | None = None,
+    true_depth_m: np.ndarray | None = None,
     lpips_weights_dir: str | Path | None = None,
 ) -> ImageMetrics:
-    """PSNR, SSIM (on ``mask``), depth L1 (when both depths are given) and LPIPS (when its weights
-    are found locally; full image) of one view."""
-    depth = None
+    """PSNR, SSIM (on ``mask``), depth L1 (when both depths are given; against ``true_depth_m`` too,
+    on the same pixels, when it is given) and LPIPS (when its weights are found locally; full image)
+    of one view."""
+    depth = true_depth = None
     if rendered_depth_m is not None and reference_depth_m is not None:
         depth = depth_l1_cm(rendered_depth_m, reference_depth_m, mask)
+        if true_depth_m is not None:
+            captured = np.asarray(reference_depth_m) > 0
+            true_depth = depth_l1_cm(
+                rendered_depth_m, true_depth_m, captured if mask is None else captured & mask
+            )
     return ImageMetrics(
         psnr_db=psnr(rendered_rgb, reference_rgb, mask),
         ssim=ssim(rendered_rgb, reference_rgb, mask),
         depth_l1_cm=depth,
         lpips=lpips_distance(rendered_rgb, reference_rgb, weights_dir=lpips_weights_dir),
+        true_depth_l1_cm=true_depth,
     )
 
 
@@ -159,10 +169,19 @@ def _mean_or_none(values: list[float | None]) -> float | None:
     return float(np.mean(present)) if present else None
 
 
+def _optional(value: float | None, width: int) -> str:
+    return f"{value:{width}.3f}" if value is not None else f"{'-':>{width}s}"
+
+
 def format_rendering_table(groups: dict[str, Iterable[ImageMetrics]]) -> str:
     """Mean PSNR / SSIM / LPIPS / depth L1 per group of views (e.g. "training views",
-    "non-keyframes"), followed by the rendering protocol line."""
-    lines = [f"{'views':24s}{'n':>6s}{'PSNR [dB]':>12s}{'SSIM':>9s}{'LPIPS':>12s}{'depth L1 [cm]':>15s}"]
+    "non-keyframes"; a "true depth L1" column when any view has one), then the protocol line."""
+    groups = {name: list(metrics) for name, metrics in groups.items()}
+    with_truth = any(m.true_depth_l1_cm is not None for metrics in groups.values() for m in metrics)
+    lines = [
+        f"{'views':24s}{'n':>6s}{'PSNR [dB]':>12s}{'SSIM':>9s}{'LPIPS':>12s}{'depth L1 [cm]':>15s}"
+        + (f"{'true depth L1 [cm]':>20s}" if with_truth else "")
+    ]
     lpips_missing = False
     for name, metrics in groups.items():
         metrics = list(metrics)
@@ -177,6 +196,7 @@ def format_rendering_table(groups: dict[str, Iterable[ImageMetrics]]) -> str:
             f"{name:24s}{len(metrics):6d}{psnr_db:12.3f}{ssim_mean:9.4f}"
             + (f"{lpips_mean:12.4f}" if lpips_mean is not None else f"{'n/a':>12s}")
             + (f"{depth:15.3f}" if depth is not None else f"{'-':>15s}")
+            + (_optional(_mean_or_none([m.true_depth_l1_cm for m in metrics]), 20) if with_truth else "")
         )
     if lpips_missing:
         lines.append(f"LPIPS: {LPIPS_NOT_AVAILABLE}")

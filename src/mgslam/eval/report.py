@@ -344,10 +344,11 @@ def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) 
     if rendering is None:
         return f'<h2>Rendering</h2>\n<p class="note">{html.escape(evaluation["rendering_note"])}</p>'
     rows = []
+    with_truth = bool(rendering.get("true_depth"))
     for key, label in VIEW_GROUPS.items():
         group = rendering["groups"][key]
         if not group["n"]:
-            rows.append([label, "0", "-", "-", "-", "-"])
+            rows.append([label, "0", "-", "-", "-", "-"] + (["-"] if with_truth else []))
             continue
         lpips = group["lpips"]
         rows.append(
@@ -359,13 +360,15 @@ def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) 
                 "n/a" if lpips == LPIPS_NOT_AVAILABLE else _fmt(lpips, 4),
                 _fmt(group["depth_l1_cm"], 3),
             ]
+            + ([_fmt(group.get("true_depth_l1_cm"), 3)] if with_truth else [])
         )
     notes = [
         f"training views: the sampled frames (every {rendering['every']}th) that are keyframes; "
         "non-keyframes: the other sampled frames; every keyframe: all keyframes at their final pose; "
         "held-out views: rendered at the ground-truth pose mapped into the estimate's frame "
         "by the ATE alignment.",
-        f"Colour metrics on {rendering['colour_pixels']}; depth: {rendering['depth']}.",
+        f"Colour metrics on {rendering['colour_pixels']}; depth: {rendering['depth']}"
+        + (f"; {rendering['true_depth']}." if with_truth else "."),
         f"LPIPS: {rendering['lpips']}. Render backend: {rendering['backend']}; images at "
         f"{rendering.get('resolution_scale', 1.0):g}x the captured size.",
     ]
@@ -376,7 +379,11 @@ def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) 
     parts = [
         "<h2>Rendering</h2>",
         f"<p>{html.escape(rendering['protocol'])}</p>",
-        _table(["views", "n", "PSNR [dB]", "SSIM", "LPIPS", "depth L1 [cm]"], rows),
+        _table(
+            ["views", "n", "PSNR [dB]", "SSIM", "LPIPS", "depth L1 [cm]"]
+            + (["true depth L1 [cm]"] if with_truth else []),
+            rows,
+        ),
         *(f"<p>{html.escape(n)}</p>" for n in notes),
         "<h3>PSNR per keyframe</h3>",
         _img(psnr_png(evaluation), "PSNR per keyframe"),

@@ -49,6 +49,7 @@ from mgslam.eval.protocol import (
     RENDER_EVERY_N_FRAMES,
     rendering_protocol_line,
 )
+from mgslam.eval.surface_depth import SurfaceDepth
 from mgslam.eval.trajectory import (
     TrajectoryEvaluation,
     evaluate_trajectory,
@@ -78,6 +79,10 @@ VIEW_GROUPS = {
 }
 #: Description of the pixels colour metrics are taken on (see the module docstring).
 COLOUR_MASK_RULE = "captured pixels that are not pure black (all pixels when every one is)"
+TRUE_DEPTH_RULE = (
+    "true depth L1: the same rendered depth against the scene mesh ray-cast at the frame's ground-truth "
+    "pose, on the same pixels"
+)
 DEPTH_RULE = (
     "expected rendered depth (alpha-blended depth / alpha, where alpha >= 0.5) against captured depth, "
     "pixels valid in both"
@@ -350,8 +355,14 @@ def colour_mask(rgb: np.ndarray) -> np.ndarray | None:
     return None if mask.all() or not mask.any() else mask
 
 
-def score_view(view: RenderedView, *, lpips_weights_dir: str | Path | None = None) -> ImageMetrics:
-    """PSNR, SSIM and LPIPS on the valid colour pixels, depth L1 where both depths are valid."""
+def score_view(
+    view: RenderedView,
+    *,
+    lpips_weights_dir: str | Path | None = None,
+    true_depth_m: np.ndarray | None = None,
+) -> ImageMetrics:
+    """PSNR, SSIM and LPIPS on the valid colour pixels, depth L1 where both depths are valid
+    (against ``true_depth_m`` too, on the same pixels, when given)."""
     depth = view.frame.depth
     has_depth = bool(np.any((depth > 0) & np.isfinite(depth) & (view.depth_m > 0)))
     return evaluate_view(
@@ -360,6 +371,7 @@ def score_view(view: RenderedView, *, lpips_weights_dir: str | Path | None = Non
         mask=colour_mask(view.frame.rgb),
         rendered_depth_m=view.depth_m if has_depth else None,
         reference_depth_m=depth if has_depth else None,
+        true_depth_m=true_depth_m if has_depth else None,
         lpips_weights_dir=lpips_weights_dir,
     )
 
@@ -380,6 +392,7 @@ def _view_record(spec: ViewSpec, metrics: ImageMetrics) -> dict:
         "psnr_db": jsonable_float(metrics.psnr_db),
         "ssim": metrics.ssim,
         "depth_l1_cm": metrics.depth_l1_cm,
+        "true_depth_l1_cm": metrics.true_depth_l1_cm,
         "lpips": metrics.lpips,
     }
 
@@ -390,6 +403,7 @@ def _metrics_of(record: dict) -> ImageMetrics:
         ssim=float(record["ssim"]),
         depth_l1_cm=record["depth_l1_cm"],
         lpips=record["lpips"],
+        true_depth_l1_cm=record.get("true_depth_l1_cm"),
     )
 
 
@@ -404,17 +418,20 @@ def group_records(views: list[dict]) -> dict[str, list[dict]]:
 
 def summarise_group(records: list[dict]) -> dict:
     """Means over a group's views: ``n``, ``psnr_db``, ``ssim``, ``depth_l1_cm`` (None without
-    depth), ``lpips`` (:data:`LPIPS_NOT_AVAILABLE` without weights); only ``n`` when empty."""
+    depth), ``true_depth_l1_cm`` (None without a scene mesh), ``lpips``
+    (:data:`LPIPS_NOT_AVAILABLE` without weights); only ``n`` when empty."""
     if not records:
         return {"n": 0}
     metrics = [_metrics_of(r) for r in records]
     depths = [m.depth_l1_cm for m in metrics if m.depth_l1_cm is not None]
+    true_depths = [m.true_depth_l1_cm for m in metrics if m.true_depth_l1_cm is not None]
     lpips = [m.lpips for m in metrics if m.lpips is not None]
     return {
         "n": len(records),
         "psnr_db": jsonable_float(float(np.mean([m.psnr_db for m in metrics]))),
         "ssim": float(np.mean([m.ssim for m in metrics])),
         "depth_l1_cm": float(np.mean(depths)) if depths else None,
+        "true_depth_l1_cm": float(np.mean(true_depths)) if true_depths else None,
         "lpips": float(np.mean(lpips)) if lpips else LPIPS_NOT_AVAILABLE,
     }
 
@@ -455,6 +472,15 @@ def _rendering_protocol(every: int, resolution_scale: float) -> str:
     return line
 
 
+def _ground_truth_by_frame(sequence: Sequence | None) -> dict[int, np.ndarray]:
+    """``{frame index: 4×4 ground-truth world_from_cam}`` of the frames that have one."""
+    ground_truth = None if sequence is None else sequence.ground_truth()
+    if ground_truth is None:
+        return {}
+    gt_timestamps_s, gt_world_from_cam = ground_truth
+    return {i: gt_world_from_cam[j] for i, j in _matches(sequence.timestamps, gt_timestamps_s).items()}
+
+
 def heldout_sequence(sequence: Sequence) -> Sequence | None:
     """The held-out views of a sequence (synthetic data: ``heldout()``), or None."""
     return sequence.heldout() if callable(getattr(sequence, "heldout", None)) else None
@@ -492,6 +518,8 @@ def evaluate_rendering(
         heldout_note = "held-out views need the ATE alignment, which needs ground truth"
     else:
         jobs += [(heldout, v) for v in heldout_views(heldout, est_from_gt_alignment(trajectory))]
+    surface = SurfaceDepth.of(sequence)
+    true_poses = {"heldout": _ground_truth_by_frame(heldout), "trajectory": _ground_truth_by_frame(sequence)}
     records, unreadable = [], []
     for source, spec in jobs:
         try:
@@ -503,7 +531,15 @@ def evaluate_rendering(
         view = render_view(
             run, source.camera, spec, frame, backend=backend, resolution_scale=resolution_scale
         )
-        records.append(_view_record(spec, score_view(view, lpips_weights_dir=lpips_weights_dir)))
+        poses = true_poses["heldout" if spec.kind == "heldout" else "trajectory"]
+        true_pose = poses.get(spec.frame_index) if surface is not None else None
+        true_depth = None
+        if true_pose is not None:
+            camera = source.camera if resolution_scale == 1.0 else source.camera.scaled(resolution_scale)
+            true_depth = surface.depth(camera, true_pose)
+        records.append(
+            _view_record(spec, score_view(view, lpips_weights_dir=lpips_weights_dir, true_depth_m=true_depth))
+        )
     lpips_found = find_lpips_weights(lpips_weights_dir) is not None
     return {
         "protocol": _rendering_protocol(every, resolution_scale),
@@ -512,6 +548,7 @@ def evaluate_rendering(
         "backend": resolve_backend(backend, run.gaussians.means.device),
         "colour_pixels": COLOUR_MASK_RULE,
         "depth": DEPTH_RULE,
+        "true_depth": TRUE_DEPTH_RULE if surface is not None else None,
         "lpips": "AlexNet v0.1 (local weights)" if lpips_found else LPIPS_NOT_AVAILABLE,
         "groups": {key: summarise_group(items) for key, items in group_records(records).items()},
         "views": records,
