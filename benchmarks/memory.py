@@ -25,26 +25,15 @@ from pathlib import Path
 
 import numpy as np
 
+from _synthetic_cache import cached_synthetic
 from mgslam.config.slam import slam_preset
 from mgslam.datasets import open_sequence
-from mgslam.datasets.synthetic import synthesize
-from mgslam.datasets.synthetic.config import SynthConfig
 from mgslam.pipeline.run_dir import RunDirectory
 from mgslam.pipeline.system import SlamSystem
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "benchmarks" / "results" / "memory.json"
-CACHE = REPO / "benchmarks" / ".cache"
 ADAM_COPIES = 3  # parameters + two Adam moments
-
-
-def dataset(frames: int, width: int, height: int) -> Path:
-    """The cached synthetic room of this size, generated on first use."""
-    path = CACHE / f"room_{frames}f_{width}x{height}"
-    if not (path / "groundtruth.txt").is_file():
-        print(f"synthesising {frames} frames at {width}x{height} into {path} ...", flush=True)
-        synthesize(SynthConfig(preset="room", seed=0, frames=frames, width=width, height=height), path)
-    return path
 
 
 def main() -> None:
@@ -56,7 +45,7 @@ def main() -> None:
     parser.add_argument("--output", type=Path, default=RESULTS)
     args = parser.parse_args()
 
-    data = dataset(args.frames, args.width, args.height)
+    data = cached_synthetic("room", args.frames, args.width, args.height)
     base = slam_preset("default")
     mapping = dataclasses.replace(base.mapping, iters_per_keyframe=args.iters_per_keyframe, refine_iters=0)
     config = dataclasses.replace(base, mapping=mapping)
