@@ -13,6 +13,7 @@ void bind_pointcloud(nb::module_& m);
 void bind_optim(nb::module_& m);
 void bind_raster(nb::module_& m);
 void bind_synth(nb::module_& m);
+void bind_features(nb::module_& m);
 namespace mgslam::raster { std::string simd_path(); }
 
 static std::map<std::string, std::string> build_info() {
@@ -39,4 +40,5 @@ NB_MODULE(_core, m) {
   bind_optim(m);
   bind_raster(m);
   bind_synth(m);
+  bind_features(m);
 }

@@ -120,7 +120,8 @@ class Extractor:
         cpu0 = time.thread_time()
         try:
             t0 = time.perf_counter()
-            raw = self._line_detector.detect(octave_pyramid(gray, c.n_levels, c.scale_factor))
+            pyramid = octave_pyramid(gray, c.n_levels, c.scale_factor)
+            raw = self._line_detector.detect(pyramid)
             t1 = time.perf_counter()
             fused = [fuse_segments(s, self.config.fusion) for s in raw]
             segs, octave = select_lines(fused, c, gray.shape[1], gray.shape[0])
@@ -129,7 +130,7 @@ class Extractor:
             segments.set_exception(exc)
             raise
         segments.set_result((segs, octave))
-        desc, kept = self._lbd.describe(gray, segs, octave)
+        desc, kept = self._lbd.describe(pyramid, segs, octave)
         t3 = time.perf_counter()
         timings.update(
             line_detect=(t1 - t0) * 1e3,

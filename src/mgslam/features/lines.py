@@ -3,8 +3,8 @@
 :class:`LineDetector` returns raw segments per octave (octave pixels); fusion
 (:mod:`mgslam.features.fusion`) merges fragments; :func:`select_lines` drops duplicates across
 octaves, short segments (T_l) and keeps the N_l longest; :class:`LbdDescriber` computes LBD
-descriptors (cv2.line_descriptor.BinaryDescriptor) for the final segments, so each fused segment
-gets a descriptor of its own full extent.
+descriptors (:func:`mgslam.ops.lbd.lbd_describe`, native) for the final segments on the pyramid
+level of their octave, so each fused segment gets a descriptor of its own full extent.
 """
 
 from __future__ import annotations
@@ -15,10 +15,11 @@ import cv2
 import numpy as np
 
 from mgslam.config.features import LineConfig
+from mgslam.ops.lbd import lbd_describe
 
 log = logging.getLogger(__name__)
 
-# Kept in sync with OpenCV's BinaryDescriptor, which rebuilds its own Gaussian pyramid.
+# Gaussian blur (sigma, scaled by scale_factor / 2) before each octave's downsampling.
 _PYRAMID_SIGMA = 1.0
 
 
@@ -128,49 +129,33 @@ def select_lines(
 
 
 class LbdDescriber:
-    """LBD descriptors of given segments. Not thread-safe: one instance per thread."""
+    """LBD descriptors of given segments, each computed on its octave's pyramid level."""
 
     def __init__(self, config: LineConfig) -> None:
         self.config = config
-        self._bd = cv2.line_descriptor.BinaryDescriptor_createBinaryDescriptor()
-        self._bd.setNumOfOctaves(config.n_levels)
-        self._bd.setReductionRatio(config.scale_factor)
-        self._bd.setWidthOfBand(config.lbd_band_width)
 
     def describe(
-        self, gray: np.ndarray, segments_px: np.ndarray, octave: np.ndarray
+        self, pyramid: list[np.ndarray], segments_px: np.ndarray, octave: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """LBD of K segments (level-0 px) detected on ``octave``.
 
+        Args:
+            pyramid: :func:`octave_pyramid` of the frame (level o is the image of octave o).
+            segments_px: K×4 float32 (x0, y0, x1, y1) in level-0 pixels.
+            octave: K int, the pyramid level of each segment.
+
         Returns:
-            (descriptors K'×32 uint8, kept K' int64 indices into the input): OpenCV may drop a
-            segment it cannot describe (too close to the border).
+            (descriptors K'×32 uint8, kept K' int64 indices into the input): segments LBD cannot
+            describe (support region mostly off the image, no gradient) are dropped.
         """
         k = segments_px.shape[0]
-        if k == 0:
-            return np.zeros((0, 32), np.uint8), np.zeros(0, np.int64)
-        ratio = float(self.config.scale_factor)
-        keylines = []
-        for i in range(k):
-            x0, y0, x1, y1 = (float(v) for v in segments_px[i])
-            o = int(octave[i])
-            s = ratio**o
-            kl = cv2.line_descriptor.KeyLine()
-            kl.startPointX, kl.startPointY, kl.endPointX, kl.endPointY = x0, y0, x1, y1
-            kl.sPointInOctaveX, kl.sPointInOctaveY = x0 / s, y0 / s
-            kl.ePointInOctaveX, kl.ePointInOctaveY = x1 / s, y1 / s
-            length = float(np.hypot(x1 - x0, y1 - y0))
-            kl.lineLength = length / s
-            kl.numOfPixels = max(int(length / s), 1)
-            kl.angle = float(np.arctan2(y1 - y0, x1 - x0))
-            kl.pt = ((x0 + x1) / 2, (y0 + y1) / 2)
-            kl.octave = o
-            kl.class_id = i
-            kl.response = length / max(gray.shape)
-            kl.size = abs((x1 - x0) * (y1 - y0))
-            keylines.append(kl)
-        out_kl, desc = self._bd.compute(gray, keylines)
-        if desc is None or not out_kl:
-            return np.zeros((0, 32), np.uint8), np.zeros(0, np.int64)
-        kept = np.array([kl.class_id for kl in out_kl], np.int64)
-        return np.ascontiguousarray(desc, np.uint8).reshape(-1, 32), kept
+        desc = np.zeros((k, 32), np.uint8)
+        valid = np.zeros(k, bool)
+        scale = float(self.config.scale_factor)
+        for o in np.unique(octave):
+            idx = np.flatnonzero(octave == o)
+            desc[idx], valid[idx], _ = lbd_describe(
+                pyramid[o], segments_px[idx] / np.float32(scale**o), band_width=self.config.lbd_band_width
+            )
+        kept = np.flatnonzero(valid).astype(np.int64)
+        return desc[kept], kept
