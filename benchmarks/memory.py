@@ -16,16 +16,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
-import platform
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from _synthetic_cache import cached_synthetic
+from _common import cached_synthetic, write_results
 from mgslam.config.slam import slam_preset
 from mgslam.datasets import open_sequence
 from mgslam.pipeline.run_dir import RunDirectory
@@ -61,7 +59,6 @@ def main() -> None:
     for s in samples:
         s["map_footprint_mb"] = ADAM_COPIES * s["map_mb"] + s["keyframe_images_mb"]
         s["other_mb"] = s["rss_mb"] - s["map_footprint_mb"]
-    frames = np.array([s["frame_index"] for s in samples], float)
     baseline = next(s for s in samples if s["frame_index"] >= args.frames // 4)
     later = [s for s in samples if s["frame_index"] >= baseline["frame_index"]]
     slope = np.polyfit([s["frame_index"] for s in later], [s["other_mb"] for s in later], 1)[0] * 1000
@@ -84,13 +81,10 @@ def main() -> None:
         f"({growth:+.0f} MB; fit {slope:+.1f} MB per 1000 frames; ratio end/baseline "
         f"{last['other_mb'] / baseline['other_mb']:.3f})"
     )
-    result = {
-        "command": "benchmarks/memory.py " + " ".join(
-            f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if k != "output"
-        ),
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
-        "load_average_before": load_before,
-        "load_average_after": os.getloadavg(),
+    command = "benchmarks/memory.py " + " ".join(
+        f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if k != "output"
+    )
+    results = {
         "n_frames": summary.n_frames,
         "n_keyframes": summary.n_keyframes,
         "n_gaussians": summary.n_gaussians,
@@ -101,12 +95,9 @@ def main() -> None:
         "other_mb_end": last["other_mb"],
         "other_mb_growth": growth,
         "other_mb_per_1000_frames": float(slope),
-        "frames_sampled": frames.tolist(),
         "samples": samples,
     }
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {args.output}")
+    write_results(args.output, command, load_before, results)
 
 
 if __name__ == "__main__":

@@ -15,12 +15,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import tempfile
 import time
 from pathlib import Path
 
-from _synthetic_cache import cached_synthetic
+from _common import cached_synthetic, write_results
 from mgslam.cli import main as mgslam_main
 
 REPO = Path(__file__).resolve().parents[1]
@@ -116,16 +115,8 @@ def main() -> None:
             f"{_cell(r['true_depth_l1_training_cm']):>6} {r['n_gaussians']:7d} {r['map_size_mb']:6.1f} "
             f"{r['peak_rss_mb']:7.0f} {r['wall_s']:7.0f}  {r['target']}"
         )
-    result = {
-        "command": f"benchmarks/slam.py --only {args.only} --preset {args.preset}",
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
-        "load_average_before": load_before,
-        "load_average_after": os.getloadavg(),
-        "runs": rows,
-    }
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {args.output}")
+    command = f"benchmarks/slam.py --only {args.only} --preset {args.preset}"
+    write_results(args.output, command, load_before, {"runs": rows})
 
 
 if __name__ == "__main__":

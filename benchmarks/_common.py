@@ -1,7 +1,10 @@
-"""Synthetic data sets for the benchmarks, generated once under ``benchmarks/.cache``."""
+"""What the benchmark scripts share: cached synthetic data sets and the results JSON."""
 
 from __future__ import annotations
 
+import json
+import os
+import platform
 from pathlib import Path
 
 from mgslam.datasets.synthetic import synthesize
@@ -18,3 +21,17 @@ def cached_synthetic(preset: str = "room", frames: int = 0, width: int = 640, he
         config = SynthConfig(preset=preset, seed=0, frames=frames or None, width=width, height=height)
         synthesize(config, path)
     return path
+
+
+def write_results(path: Path, command: str, load_before: tuple[float, float, float], results: dict) -> None:
+    """Writes ``results`` as JSON with the command, the machine and the load average around the run."""
+    payload = {
+        "command": command,
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+        "load_average_before": load_before,
+        "load_average_after": os.getloadavg(),
+        **results,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(payload, indent=2) + "\n")
+    print(f"wrote {path}")
