@@ -3,8 +3,9 @@
 A held-out view is meant to test how well the map renders a new viewpoint of what the camera
 saw, not what it never saw (the unseen floor under the table is structure completion's job).
 :class:`ObservedSurface` voxelises the surface points the trajectory's depth sensor measured
-(every ``PIXEL_STEP_AT_640``-th pixel at 640 px width, scaled with it, of every few frames, within the sensor's depth range); ``coverage`` is the
-share of a candidate view's surface points that fall in an observed voxel.
+(every ``PIXEL_STEP_AT_640``-th pixel at 640 px width, scaled with the width, of every few
+frames, within the sensor's depth range); ``coverage`` is the share of a candidate view's surface
+points that fall in an observed voxel.
 """
 
 from __future__ import annotations
