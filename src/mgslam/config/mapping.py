@@ -154,9 +154,10 @@ class MappingConfig:
 
 
 #: Named presets: ``paper`` is the paper's table (and its 0.6 pruning threshold); ``cpu`` the
-#: 2-core-CPU setting (half-resolution keyframe optimisation, fewer iterations, a full-resolution
-#: refinement) that ``benchmarks/mapping.py`` measures.
+#: 2-core-CPU setting (half-resolution keyframe optimisation, fewer iterations, a 300-step
+#: full-resolution refinement, which meets the mapping targets on the synthetic room in a third of
+#: the time of 1000 steps) that ``benchmarks/mapping.py`` and ``benchmarks/slam.py`` measure.
 MAPPING_PRESETS: dict[str, MappingConfig] = {
     "paper": replace(MappingConfig(), prune_opacity=0.6),
-    "cpu": replace(MappingConfig(), resolution_scale=0.5, iters_per_keyframe=60, refine_iters=1000),
+    "cpu": replace(MappingConfig(), resolution_scale=0.5, iters_per_keyframe=60, refine_iters=300),
 }
