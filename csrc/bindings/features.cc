@@ -1,7 +1,8 @@
-// Bindings of csrc/features: LBD line descriptors.
+// Bindings of csrc/features: LBD line descriptors, line segment fusion.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 
+#include "features/fusion.h"
 #include "features/lbd.h"
 
 namespace nb = nanobind;
@@ -13,6 +14,7 @@ using Segments = nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device:
 using Floats = nb::ndarray<float, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 using Bytes = nb::ndarray<uint8_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 using Flags = nb::ndarray<bool, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using SegmentsOut = nb::ndarray<float, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 
 }  // namespace
 
@@ -38,4 +40,19 @@ void bind_features(nb::module_& m) {
       nb::arg("n_threads"), nb::arg("floats"), nb::arg("bits"), nb::arg("valid"),
       "LBD of K segments (x0 y0 x1 y1, image px) on an H x W uint8 image into caller-allocated "
       "K x 72 float32, K x 32 uint8 and K bool arrays; returns the valid count.");
+  m.def(
+      "fuse_segments",
+      [](Segments segments, double cos_max_angle, double max_gap_px, double max_perp_px,
+         double max_overlap_px, int max_rounds, SegmentsOut out) {
+        const int64_t n = segments.shape(0);
+        if (segments.shape(1) != 4 || out.shape(0) != n || out.shape(1) != 4)
+          throw nb::value_error("fuse_segments: segments and out must be N x 4");
+        const mgslam::fusion::Params params{cos_max_angle, max_gap_px, max_perp_px, max_overlap_px, max_rounds};
+        nb::gil_scoped_release release;
+        return mgslam::fusion::fuse_segments(segments.data(), n, params, out.data());
+      },
+      nb::arg("segments_px"), nb::arg("cos_max_angle"), nb::arg("max_gap_px"), nb::arg("max_perp_px"),
+      nb::arg("max_overlap_px"), nb::arg("max_rounds"), nb::arg("out"),
+      "Fuses N x 4 float32 segments into the first rows of a caller-allocated N x 4 float32 array; "
+      "returns how many rows it wrote.");
 }

@@ -4,8 +4,9 @@ import cv2
 import numpy as np
 
 from mgslam.config.features import LineConfig, LineFusionConfig
-from mgslam.features.fusion import fuse_segments, refit
+from mgslam.features.fusion import fuse_segments
 from mgslam.features.lines import LineDetector, select_lines
+from mgslam.ops.fusion import refit
 
 FUSION = LineFusionConfig()
 
