@@ -28,7 +28,9 @@ mgslam evaluation protocol
   or metres of ground-truth path, after the same alignment.
 - Rendering: PSNR and SSIM ({_SSIM_WINDOW})
   on valid pixels of every {RENDER_EVERY_N_FRAMES}th frame, for training views and for non-keyframes;
-  depth L1 in cm on pixels valid in both depths; LPIPS only when its weights are installed locally.
+  depth L1 in cm of the expected rendered depth (blend / alpha) on pixels valid in both depths (and
+  against the true surface where the data set has its scene mesh); LPIPS only when its weights are
+  installed locally.
 - Completion and mesh: NICE-SLAM definitions ({MESH_SAMPLES} samples; accuracy, completion,
   completion ratio < {MESH_THRESHOLD_M * 100:g} cm), F-score at {MESH_THRESHOLD_M * 100:g} cm.
 """
@@ -57,5 +59,6 @@ def rendering_protocol_line() -> str:
     return (
         f"protocol: PSNR and SSIM ({_SSIM_WINDOW}) on valid pixels, every {RENDER_EVERY_N_FRAMES}th frame, "
         "training views and non-keyframes; "
-        "depth L1 (cm) on pixels valid in both; LPIPS only with locally installed weights"
+        "depth L1 (cm) of the expected depth on pixels valid in both; "
+        "LPIPS only with locally installed weights"
     )
