@@ -154,10 +154,11 @@ class MappingConfig:
 
 
 #: Named presets: ``paper`` is the paper's table (and its 0.6 pruning threshold); ``cpu`` the
-#: 2-core-CPU setting (half-resolution keyframe optimisation, fewer iterations, a 300-step
-#: full-resolution refinement, which meets the mapping targets on the synthetic room in a third of
-#: the time of 1000 steps) that ``benchmarks/mapping.py`` and ``benchmarks/slam.py`` measure.
+#: 2-core-CPU setting (half-resolution keyframe optimisation, fewer iterations, a 600-step
+#: full-resolution refinement: through ``mgslam run`` it gave +0.9 dB on the synthetic room's
+#: training views and +0.7 dB on aicl_livingroom1_micro over 300 steps, for 53 s and 45 s more)
+#: that ``benchmarks/mapping.py`` and ``benchmarks/slam.py`` measure.
 MAPPING_PRESETS: dict[str, MappingConfig] = {
     "paper": replace(MappingConfig(), prune_opacity=0.6),
-    "cpu": replace(MappingConfig(), resolution_scale=0.5, iters_per_keyframe=60, refine_iters=300),
+    "cpu": replace(MappingConfig(), resolution_scale=0.5, iters_per_keyframe=60, refine_iters=600),
 }
