@@ -129,7 +129,12 @@ def select_lines(
 
 
 class LbdDescriber:
-    """LBD descriptors of given segments, each computed on its octave's pyramid level."""
+    """LBD descriptors of given segments, each computed on its octave's pyramid level.
+
+    One native thread: in the Extractor the point thread runs on the other core meanwhile (two
+    OpenMP threads measured 0.34 vs 0.60 ms for 60 segments on an idle machine, but 8-20 ms once
+    the other core is busy).
+    """
 
     def __init__(self, config: LineConfig) -> None:
         self.config = config
