@@ -98,7 +98,7 @@ def test_realtime_mode_maps_every_keyframe_and_refuses_resume(small_room, tmp_pa
     # keyframe's landmarks exist (a few lost frames on this 320x240 scene; none offline).
     assert summary.n_gaussians > 0 and summary.n_lost < summary.n_frames // 4
     metrics = run_dir.read_metrics()
-    assert metrics["mapping"]["keyframes_mapped"] == summary.n_keyframes
+    assert metrics["mapping"]["keyframes_mapped"] == summary.n_keyframes + summary.n_mapping_frames
     # Memory is sampled every MEMORY_EVERY_FRAMES frames: frame 0 only on this 40-frame run.
     memory = metrics["memory"]
     assert [s["frame_index"] for s in memory["samples"]] == list(range(0, 40, MEMORY_EVERY_FRAMES))
@@ -107,7 +107,7 @@ def test_realtime_mode_maps_every_keyframe_and_refuses_resume(small_room, tmp_pa
     # The synthetic room has its scene mesh: depth is scored against the true surface too; the
     # held-out views' captured depth is noise-free, so both figures agree there.
     groups = evaluate_run(run_dir.root, sequence, write_metrics=False)["rendering"]["groups"]
-    assert groups["training_views"]["true_depth_l1_cm"] < groups["training_views"]["depth_l1_cm"]
+    assert groups["keyframes"]["true_depth_l1_cm"] < groups["keyframes"]["depth_l1_cm"]
     heldout = groups["heldout_views"]
     assert heldout["true_depth_l1_cm"] == pytest.approx(heldout["depth_l1_cm"], abs=0.05)
     with pytest.raises(MgslamError, match="offline"):

@@ -31,6 +31,11 @@ class SlamConfig:
         10, "a checkpoint (map state, trajectory so far) is written after this many mapped keyframes"
     )
     evaluate_every: int = doc_field(5, "rendering metrics on every N-th frame (DESIGN.md protocol)")
+    map_min_seen_fraction: float = doc_field(
+        0.8,
+        "a tracked frame that is not a keyframe is mapped too when the last 3 mapped frames' depth saw "
+        "less than this share of its view (new surface; 0 = map the tracker's keyframes only)",
+    )
     tracking: TrackingConfig = field(default_factory=TrackingConfig, metadata={"doc": "the tracker"})
     mapping: MappingConfig = field(
         default_factory=lambda: MAPPING_PRESETS["cpu"], metadata={"doc": "the Gaussian mapping backend"}
@@ -42,6 +47,12 @@ class SlamConfig:
         check(self.frame_stride >= 1, _OWNER, "frame_stride", f"must be >= 1, got {self.frame_stride}")
         check(self.checkpoint_every_keyframes >= 1, _OWNER, "checkpoint_every_keyframes", "must be >= 1")
         check(self.evaluate_every >= 1, _OWNER, "evaluate_every", "must be >= 1")
+        check(
+            0 <= self.map_min_seen_fraction <= 1,
+            _OWNER,
+            "map_min_seen_fraction",
+            f"must be in [0, 1], got {self.map_min_seen_fraction}",
+        )
 
 
 def slam_preset(name: str) -> SlamConfig:

@@ -96,11 +96,6 @@ class TrackingConfig:
     kf_ref_ratio: float = doc_field(
         0.75, "a keyframe is needed when tracked inliers fall below this fraction of the reference keyframe's"
     )
-    kf_min_seen_fraction: float = doc_field(
-        0.8,
-        "a keyframe is needed when the last 3 keyframes' depth saw less than this share of the view "
-        "(new surface for the Gaussian map even where features stay tracked; 0 = off)",
-    )
     kf_close_tracked: int = doc_field(100, "too few close points: fewer tracked close points than this ...")
     kf_close_untracked: int = doc_field(70, "... and more untracked close points than this (ORB-SLAM2 RGB-D)")
     kf_cull_redundancy: float = doc_field(
@@ -161,7 +156,6 @@ class TrackingConfig:
             0 <= self.kf_min_frames <= self.kf_max_frames, o, "kf_min_frames", "must be in [0, kf_max_frames]"
         )
         check(0 < self.kf_ref_ratio <= 1, o, "kf_ref_ratio", "must be in (0, 1]")
-        check(0 <= self.kf_min_seen_fraction <= 1, o, "kf_min_seen_fraction", "must be in [0, 1]")
         check(0 < self.kf_cull_redundancy <= 1, o, "kf_cull_redundancy", "must be in (0, 1]")
         check(self.kf_cull_observers >= 1, o, "kf_cull_observers", "must be >= 1")
         check(0 <= self.landmark_min_found_ratio <= 1, o, "landmark_min_found_ratio", "must be in [0, 1]")

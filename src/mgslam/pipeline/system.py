@@ -21,11 +21,13 @@ from mgslam.datasets.base import Sequence
 from mgslam.errors import DatasetError, MgslamError
 from mgslam.mapping import Mapper
 from mgslam.pipeline.checkpoint import Checkpoint
+from mgslam.pipeline.mapping_frames import MappingFrames
 from mgslam.pipeline.mapping_worker import MappingWorker
 from mgslam.pipeline.messages import NewKeyframe, PosesUpdated
 from mgslam.pipeline.progress import RunProgress
 from mgslam.pipeline.run_dir import RunDirectory
-from mgslam.tracking import STATE_LOST, Tracker
+from mgslam.tracking import STATE_LOST, Tracker, TrackResult
+from mgslam.types import Frame
 from mgslam.utils.atomic import atomic_write_text
 from mgslam.utils.memory import peak_resident_bytes, resident_bytes
 
@@ -42,6 +44,7 @@ class RunSummary:
 
     n_frames: int
     n_keyframes: int
+    n_mapping_frames: int  # frames mapped beside the keyframes (new surface, see MappingFrames)
     n_lost: int
     n_skipped: int
     n_gaussians: int
@@ -69,6 +72,9 @@ class SlamSystem:
         self.tracker = Tracker(sequence.camera, tracking_config)
         self.mapper = (
             Mapper(sequence.camera, config.mapping, seed=config.seed) if config.mapping_enabled else None
+        )
+        self.mapping_frames = (
+            MappingFrames(sequence.camera, config.map_min_seen_fraction) if self.mapper is not None else None
         )
         self._skipped: list[tuple[int, float]] = []
         self._tracking_s = 0.0
@@ -158,12 +164,7 @@ class SlamSystem:
         result = self.tracker.track(frame)
         self._tracking_s += time.perf_counter() - start
         if worker is not None:
-            if result.is_keyframe:
-                worker.send(
-                    NewKeyframe(
-                        result.keyframe_id, frame, result.world_from_cam.copy(), result.line_segments_px
-                    )
-                )
+            self._send_frame_to_map(frame, result, worker)
             self._send_pose_updates(worker)
         if len(self._memory) * MEMORY_EVERY_FRAMES <= index // self.config.frame_stride:
             self._sample_memory(index)
@@ -183,9 +184,21 @@ class SlamSystem:
             sample["keyframe_images_mb"] = self.mapper.keyframe_nbytes() / 2**20
         self._memory.append(sample)
 
+    def _send_frame_to_map(self, frame: Frame, result: TrackResult, worker: MappingWorker) -> None:
+        """A keyframe goes to the mapper, and so does a tracked frame that shows new surface."""
+        pose = result.world_from_cam.copy()
+        if result.is_keyframe:
+            self.mapping_frames.add_keyframe(result.keyframe_id, frame.depth, pose)
+            worker.send(NewKeyframe(result.keyframe_id, frame, pose, result.line_segments_px))
+        elif result.state != STATE_LOST:
+            extra = self.mapping_frames.propose(frame.timestamp, frame.depth, pose)
+            if extra is not None:
+                worker.send(NewKeyframe(extra.id, frame, pose, result.line_segments_px))
+
     def _send_pose_updates(self, worker: MappingWorker | None) -> None:
         updates = self.tracker.pop_pose_updates()
         if worker is not None and updates:
+            updates |= self.mapping_frames.update_keyframes(updates)
             worker.send(PosesUpdated(updates))
 
     # -------------------------------------------------------------------------------- outputs
@@ -209,10 +222,13 @@ class SlamSystem:
         stamps, poses, states = self._trajectory()
         self.run_dir.write_trajectory(stamps, poses, states)
         keyframes = self.tracker.keyframes()
-        if keyframes:
+        mapped = [(kf.timestamp, kf.world_from_cam) for kf in keyframes]
+        if self.mapping_frames is not None:
+            mapped += [(f.timestamp, f.world_from_cam) for f in self.mapping_frames.frames]
+        mapped.sort(key=lambda item: item[0])
+        if mapped:
             self.run_dir.write_keyframes(
-                np.array([kf.timestamp for kf in keyframes]),
-                np.stack([kf.world_from_cam for kf in keyframes]),
+                np.array([t for t, _ in mapped]), np.stack([pose for _, pose in mapped])
             )
         n_gaussians = 0
         if self.mapper is not None:
@@ -225,6 +241,7 @@ class SlamSystem:
         summary = RunSummary(
             n_frames=len(states),
             n_keyframes=len(keyframes),
+            n_mapping_frames=0 if self.mapping_frames is None else len(self.mapping_frames.frames),
             n_lost=sum(1 for s in states if s == STATE_LOST),
             n_skipped=len(self._skipped),
             n_gaussians=n_gaussians,

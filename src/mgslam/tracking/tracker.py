@@ -40,7 +40,6 @@ from mgslam.tracking.observations import (
     point_rows,
     solver_settings,
 )
-from mgslam.tracking.view_coverage import ViewCoverage
 from mgslam.types import Camera, Frame
 from mgslam.utils import StageTimer
 
@@ -95,8 +94,6 @@ class _Current:
     point_lm: np.ndarray
     line_lm: np.ndarray
     cam_from_world: np.ndarray
-    #: H×W depth of the frame (metres, 0 = invalid), for the keyframe policy's view coverage.
-    depth_m: np.ndarray
     #: Keypoints matched to temporary "visual odometry" points of the last frame (ORB-SLAM2
     #: RGB-D): their indices and the points (world) they observe; used by pose optimisation only.
     vo_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
@@ -141,7 +138,6 @@ class Tracker:
         self._velocity: np.ndarray | None = None
         self._ref_kf: Keyframe | None = None
         self._last_kf_index = -(10**9)
-        self._coverage = ViewCoverage(camera)
         self._last_reloc_index = -(10**9)
         self._reloc_cursor = 0
         self._history: list[tuple[float, Keyframe | None, np.ndarray, str]] = []
@@ -236,7 +232,6 @@ class Tracker:
             np.full(len(features.points), -1, np.int64),
             np.full(len(features.lines), -1, np.int64),
             np.eye(4),
-            frame.depth,
         )
         if not self.initialised:
             if not self._initialise(cur):
@@ -373,8 +368,7 @@ class Tracker:
         return True
 
     def _need_keyframe(self, cur: _Current, n_inliers: int) -> bool:
-        """ORB-SLAM2's RGB-D keyframe policy (points and lines count alike), plus new surface
-        (:class:`ViewCoverage` below ``kf_min_seen_fraction``)."""
+        """ORB-SLAM2's RGB-D keyframe policy (points and lines count alike)."""
         c = self.config
         since = cur.index - self._last_kf_index
         n_kfs = len(self.map.keyframes)
@@ -397,12 +391,6 @@ class Tracker:
         tracked_close = int((close & (cur.point_lm >= 0)).sum())
         untracked_close = int((close & (cur.point_lm < 0)).sum())
         need_close = tracked_close < c.kf_close_tracked and untracked_close > c.kf_close_untracked
-        # New surface for the Gaussian map counts as untracked close points do.
-        new_surface = (
-            c.kf_min_seen_fraction > 0
-            and self._coverage.seen_fraction(cur.depth_m, invert(cur.cam_from_world)) < c.kf_min_seen_fraction
-        )
-        need_close = need_close or new_surface
         th_ref = 0.4 if n_kfs < 2 else c.kf_ref_ratio
         c1a = since >= c.kf_max_frames
         c1b = self._mapper.idle
@@ -479,7 +467,6 @@ class Tracker:
             cur.line_lm[lcand] = new_lines
         self._ref_kf = kf
         self._last_kf_index = cur.index
-        self._coverage.add_keyframe(cur.depth_m, world_from_cam)
         self._mapper.insert(kf, new_points, new_lines)
         return kf
 

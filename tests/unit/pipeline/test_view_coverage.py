@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mgslam.tracking.view_coverage import ViewCoverage
+from mgslam.pipeline.view_coverage import ViewCoverage
 from mgslam.types import Camera
 
 CAMERA = Camera(fx=100.0, fy=100.0, cx=79.5, cy=59.5, width=160, height=120)

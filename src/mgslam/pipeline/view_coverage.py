@@ -1,8 +1,8 @@
-"""How much of the current view the latest keyframes saw, from depth: a keyframe trigger for mapping.
+"""How much of the current view the latest mapped frames saw, from depth: which frames the map needs.
 
-ORB-SLAM's keyframe policy counts tracked features, so a camera panning along a plain wall (few
-features, all still tracked) inserts no keyframe while the Gaussian map never sees the wall.
-:class:`ViewCoverage` keeps a coarse depth grid of the last few keyframes; a frame's grid points
+The tracker's (ORB-SLAM) keyframe policy counts tracked features, so a camera panning along a
+plain wall (few features, all still tracked) makes no keyframe while the Gaussian map never sees
+the wall. :class:`ViewCoverage` keeps a coarse depth grid of the last few mapped frames; a frame's grid points
 (back-projected with its depth and pose) count as *seen* when one of those keyframes sees them:
 in its image, in front of it and within a relative depth tolerance of its own depth there (not
 occluded, not beyond its valid depth).
