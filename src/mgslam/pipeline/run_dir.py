@@ -18,7 +18,7 @@ class RunDirectory:
     """Paths and writers of ``runs/<name>/``.
 
     Files: ``config.yaml``, ``trajectory.txt`` (TUM, every frame), ``tracking_states.txt``,
-    ``keyframes.txt`` (TUM, keyframes), ``map.ply``, ``metrics.json``, ``log.txt``,
+    ``keyframes.txt`` (TUM, every mapped frame), ``map.ply``, ``metrics.json``, ``log.txt``,
     ``checkpoint/``.
     """
 
