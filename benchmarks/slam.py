@@ -65,6 +65,7 @@ def run_one(name: str, data: Path, preset: str, out: Path) -> dict:
         "budget_ratio": wall_s / BUDGET_S[name] if name in BUDGET_S else None,
         "n_frames": metrics["run"]["n_frames"],
         "n_keyframes": metrics["run"]["n_keyframes"],
+        "n_mapping_frames": metrics["run"]["n_mapping_frames"],
         "n_lost": metrics["run"]["n_lost"],
         "tracking_fps": metrics["run"]["tracking_fps"],
         "ate_cm": None if trajectory is None else 100 * trajectory["ate_m"]["rmse"],
@@ -103,13 +104,15 @@ def main() -> None:
             print(f"mgslam run {data} ...", flush=True)
             rows.append(run_one(name, data, args.preset, root / name))
     header = (
-        f"{'data':6} {'frames':>6} {'KFs':>4} {'ATE cm':>7} {'PSNR tr':>8} {'non-KF':>7} {'held':>6} "
+        f"{'data':6} {'frames':>6} {'KFs':>4} {'+MFs':>4} {'ATE cm':>7} {'PSNR tr':>8} {'non-KF':>7} "
+        f"{'held':>6} "
         f"{'D cap':>6} {'D true':>6} {'Gauss':>7} {'MB':>6} {'RSS MB':>7} {'wall s':>7}  target"
     )
     print("\n" + header)
     for r in rows:
         print(
-            f"{r['name']:6} {r['n_frames']:6d} {r['n_keyframes']:4d} {_cell(r['ate_cm']):>7} "
+            f"{r['name']:6} {r['n_frames']:6d} {r['n_keyframes']:4d} {r['n_mapping_frames']:4d} "
+            f"{_cell(r['ate_cm']):>7} "
             f"{_cell(r['psnr_training_db']):>8} {_cell(r['psnr_non_keyframes_db']):>7} "
             f"{_cell(r['psnr_heldout_db']):>6} {_cell(r['depth_l1_training_cm']):>6} "
             f"{_cell(r['true_depth_l1_training_cm']):>6} {r['n_gaussians']:7d} {r['map_size_mb']:6.1f} "
