@@ -43,7 +43,8 @@ def test_tracking_only_run_writes_outputs_and_tracks_accurately(small_room, tmp_
     assert len(stamps) == 40
     evaluation = evaluate_trajectory_files(small_room / "groundtruth.txt", out / "trajectory.txt")
     assert evaluation.ate.stats.rmse < 0.02  # metres; the full-resolution presets reach < 1 cm
-    assert "ATE" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "ATE" in printed and "40 frames" in printed and "(+0 mapping frames)" in printed  # no map: none
 
 
 class _InterruptAt:

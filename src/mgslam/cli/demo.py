@@ -46,10 +46,7 @@ def _slam(ctx: DemoContext) -> None:
     ctx.results["run_dir"] = RunDirectory(ctx.out / "run")
     config = slam_preset(ctx.args.preset)
     summary = SlamSystem(ctx.results["sequence"], config, ctx.results["run_dir"]).run()
-    print(
-        f"{summary.n_frames} frames, {summary.n_keyframes} keyframes, {summary.n_lost} lost, "
-        f"{summary.n_gaussians} Gaussians; tracking {summary.tracking_fps:.1f} FPS; {summary.wall_s:.0f} s"
-    )
+    print(summary.line())
 
 
 def _evaluate(ctx: DemoContext) -> None:

@@ -72,11 +72,7 @@ def run(args: argparse.Namespace) -> int:
         summary = SlamSystem(sequence, config, run_dir).run(
             resume=args.resume, show_progress=not args.no_progress
         )
-        print(
-            f"{summary.n_frames} frames, {summary.n_keyframes} keyframes, {summary.n_lost} lost, "
-            f"{summary.n_skipped} skipped, {summary.n_gaussians} Gaussians; "
-            f"tracking {summary.tracking_fps:.1f} FPS; {summary.wall_s:.1f} s"
-        )
+        print(summary.line())
         if not args.no_eval:
             evaluate_and_report(run_dir.root, sequence, config)
     print(f"outputs in {run_dir.root}")

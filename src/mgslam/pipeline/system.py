@@ -52,6 +52,15 @@ class RunSummary:
     tracking_fps: float
     resumed_messages: int
 
+    def line(self) -> str:
+        """One human-readable line: frames, keyframes, mapped frames, losses, map size, speed."""
+        return (
+            f"{self.n_frames} frames, {self.n_keyframes} keyframes "
+            f"(+{self.n_mapping_frames} mapping frames), {self.n_lost} lost, {self.n_skipped} skipped, "
+            f"{self.n_gaussians} Gaussians; "
+            f"tracking {self.tracking_fps:.1f} FPS; {self.wall_s:.0f} s"
+        )
+
 
 class SlamSystem:
     """Runs one sequence through tracking and mapping and writes the run folder.
