@@ -47,6 +47,12 @@ class Camera:
         """3×3 float64 intrinsic matrix."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
+    def pixel_rays(self, step: int = 1) -> np.ndarray:
+        """(H/step)×(W/step)×3 float32 ray directions ``((u - cx)/fx, (v - cy)/fy, 1)`` of every
+        ``step``-th pixel (camera frame, unit z: a ray times a z-depth is the 3D point)."""
+        v, u = np.mgrid[0 : self.height : step, 0 : self.width : step].astype(np.float32)
+        return np.stack([(u - self.cx) / self.fx, (v - self.cy) / self.fy, np.ones_like(u)], axis=-1)
+
     def scaled(self, factor: float) -> Camera:
         """The camera of an image resized by ``factor`` (0.5 halves width and height)."""
         return Camera(

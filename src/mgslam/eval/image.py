@@ -184,7 +184,6 @@ def format_rendering_table(groups: dict[str, Iterable[ImageMetrics]]) -> str:
     ]
     lpips_missing = False
     for name, metrics in groups.items():
-        metrics = list(metrics)
         if not metrics:
             continue
         psnr_db = float(np.mean([m.psnr_db for m in metrics]))
@@ -195,7 +194,7 @@ def format_rendering_table(groups: dict[str, Iterable[ImageMetrics]]) -> str:
         lines.append(
             f"{name:24s}{len(metrics):6d}{psnr_db:12.3f}{ssim_mean:9.4f}"
             + (f"{lpips_mean:12.4f}" if lpips_mean is not None else f"{'n/a':>12s}")
-            + (f"{depth:15.3f}" if depth is not None else f"{'-':>15s}")
+            + _optional(depth, 15)
             + (_optional(_mean_or_none([m.true_depth_l1_cm for m in metrics]), 20) if with_truth else "")
         )
     if lpips_missing:

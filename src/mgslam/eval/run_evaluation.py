@@ -320,6 +320,11 @@ def resized_frame(frame: Frame, camera: Camera) -> Frame:
     )
 
 
+def view_camera(camera: Camera, resolution_scale: float) -> Camera:
+    """The camera views are rendered through: ``camera`` itself, or scaled by ``resolution_scale``."""
+    return camera if resolution_scale == 1.0 else camera.scaled(resolution_scale)
+
+
 def render_view(
     run: RunFiles,
     camera: Camera,
@@ -341,7 +346,7 @@ def render_view(
             f"the camera {camera.width}x{camera.height}"
         )
     if resolution_scale != 1.0:
-        camera = camera.scaled(resolution_scale)
+        camera = view_camera(camera, resolution_scale)
         frame = resized_frame(frame, camera)
     with torch.no_grad():
         out = render(run.gaussians, camera, spec.world_from_cam, background=run.background, backend=backend)
@@ -519,7 +524,11 @@ def evaluate_rendering(
     else:
         jobs += [(heldout, v) for v in heldout_views(heldout, est_from_gt_alignment(trajectory))]
     surface = SurfaceDepth.of(sequence)
-    true_poses = {"heldout": _ground_truth_by_frame(heldout), "trajectory": _ground_truth_by_frame(sequence)}
+    true_poses = (
+        {"heldout": _ground_truth_by_frame(heldout), "trajectory": _ground_truth_by_frame(sequence)}
+        if surface is not None
+        else {}
+    )
     records, unreadable = [], []
     for source, spec in jobs:
         try:
@@ -531,12 +540,11 @@ def evaluate_rendering(
         view = render_view(
             run, source.camera, spec, frame, backend=backend, resolution_scale=resolution_scale
         )
-        poses = true_poses["heldout" if spec.kind == "heldout" else "trajectory"]
-        true_pose = poses.get(spec.frame_index) if surface is not None else None
+        poses = true_poses.get("heldout" if spec.kind == "heldout" else "trajectory", {})
+        true_pose = poses.get(spec.frame_index)
         true_depth = None
         if true_pose is not None:
-            camera = source.camera if resolution_scale == 1.0 else source.camera.scaled(resolution_scale)
-            true_depth = surface.depth(camera, true_pose)
+            true_depth = surface.depth(view_camera(source.camera, resolution_scale), true_pose)
         records.append(
             _view_record(spec, score_view(view, lpips_weights_dir=lpips_weights_dir, true_depth_m=true_depth))
         )

@@ -29,7 +29,6 @@ class SurfaceDepth:
         mesh = o3d.io.read_triangle_mesh(str(mesh_path))
         if len(mesh.triangles) == 0:
             raise DatasetError(f"{mesh_path}: no triangles (not a readable mesh PLY)")
-        self.path = Path(mesh_path)
         self._scene = o3d.t.geometry.RaycastingScene()
         self._scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
 
@@ -41,8 +40,7 @@ class SurfaceDepth:
 
     def depth(self, camera: Camera, world_from_cam: np.ndarray) -> np.ndarray:
         """H×W float32 z-depth (metres, 0 = no surface) seen through ``camera`` at a 4×4 pose."""
-        v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float32)
-        dirs_cam = np.stack([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, np.ones_like(u)], -1)
+        dirs_cam = camera.pixel_rays()
         rotation = np.asarray(world_from_cam[:3, :3], np.float32)
         origin = np.asarray(world_from_cam[:3, 3], np.float32)
         dirs = dirs_cam @ rotation.T

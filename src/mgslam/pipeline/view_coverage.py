@@ -2,10 +2,10 @@
 
 The tracker's (ORB-SLAM) keyframe policy counts tracked features, so a camera panning along a
 plain wall (few features, all still tracked) makes no keyframe while the Gaussian map never sees
-the wall. :class:`ViewCoverage` keeps a coarse depth grid of the last few mapped frames; a frame's grid points
-(back-projected with its depth and pose) count as *seen* when one of those keyframes sees them:
-in its image, in front of it and within a relative depth tolerance of its own depth there (not
-occluded, not beyond its valid depth).
+the wall. :class:`ViewCoverage` keeps a coarse depth grid of the last few mapped frames; a
+frame's grid points (back-projected with its depth and pose) count as *seen* when one of those
+frames sees them: in its image, in front of it and within a relative depth tolerance of its own
+depth there (not occluded, not beyond its valid depth).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from collections import deque
 
 import numpy as np
 
+from mgslam.geometry import invert
 from mgslam.types import Camera
 
 GRID_COLUMNS = 40
@@ -33,8 +34,7 @@ class ViewCoverage:
         self.camera = camera
         self.depth_tolerance_rel = depth_tolerance_rel
         self._step = max(1, camera.width // GRID_COLUMNS)
-        v, u = np.mgrid[0 : camera.height : self._step, 0 : camera.width : self._step].astype(np.float64)
-        self._rays = np.stack([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy], axis=-1)
+        self._rays = camera.pixel_rays(self._step).astype(np.float64)
         self._keyframes: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=n_keyframes)
 
     def _grid(self, depth_m: np.ndarray) -> np.ndarray:
@@ -42,7 +42,7 @@ class ViewCoverage:
 
     def add_keyframe(self, depth_m: np.ndarray, world_from_cam: np.ndarray) -> None:
         """Remembers a keyframe: its H×W depth (metres, 0 = invalid) and 4×4 pose."""
-        self._keyframes.append((self._grid(depth_m), np.linalg.inv(world_from_cam)))
+        self._keyframes.append((self._grid(depth_m), invert(world_from_cam)))
 
     def seen_fraction(self, depth_m: np.ndarray, world_from_cam: np.ndarray) -> float:
         """Share (0..1) of a frame's valid grid points that a remembered keyframe sees.
@@ -59,7 +59,7 @@ class ViewCoverage:
         if not self._keyframes or not valid.any():
             return 1.0
         z = grid[valid]
-        in_cam = np.column_stack([self._rays[valid] * z[:, None], z])
+        in_cam = self._rays[valid] * z[:, None]
         in_world = in_cam @ world_from_cam[:3, :3].T + world_from_cam[:3, 3]
         seen = np.zeros(len(z), bool)
         c = self.camera

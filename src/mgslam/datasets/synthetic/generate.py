@@ -75,9 +75,7 @@ class _FrameJob:
 
     def __init__(self, config: SynthConfig, scene: Scene, renderer: Renderer, grid: FloorGrid, folder: Path):
         self.config, self.scene, self.renderer, self.grid, self.folder = config, scene, renderer, grid, folder
-        cam = renderer.camera
-        v, u = np.mgrid[0 : cam.height : 2, 0 : cam.width : 2].astype(np.float32)
-        self._sub_dirs = np.stack([(u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, np.ones_like(u)], -1)
+        self._sub_dirs = renderer.camera.pixel_rays(step=2)
 
     def render(
         self, index: int, manhattan_from_cam: np.ndarray, noisy: bool, stats: bool, timer: StageTimer
@@ -152,7 +150,7 @@ def _run_frames(
 
 
 def _select_heldout(
-    config: SynthConfig, scene: Scene, free: FreeSpace, renderer: Renderer, trajectory: np.ndarray
+    config: SynthConfig, free: FreeSpace, renderer: Renderer, trajectory: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Held-out poses off the trajectory (K×4×4, Manhattan frame) and the coverage of each (K).
 
@@ -173,20 +171,18 @@ def _select_heldout(
             coverage.append(observed.coverage(pose))
             if sum(c >= HELDOUT_MIN_COVERAGE for c in coverage) == config.heldout_views:
                 break
-    coverage_arr = np.asarray(coverage)
-    good = np.flatnonzero(coverage_arr >= HELDOUT_MIN_COVERAGE)
-    rest = np.setdiff1d(np.arange(len(candidates)), good)
-    rest = rest[np.argsort(-coverage_arr[rest], kind="stable")]
-    chosen = np.concatenate([good, rest])[: config.heldout_views].astype(np.int64)
-    if len(good) < config.heldout_views:
+    coverage_arr = np.asarray(coverage, np.float64)
+    good = coverage_arr >= HELDOUT_MIN_COVERAGE
+    # Well-covered candidates in the order drawn, then the others best covered first.
+    chosen = np.lexsort((np.where(good, 0.0, -coverage_arr), ~good))[: config.heldout_views]
+    if good.sum() < config.heldout_views:
         logger.warning(
             "only %d of %d held-out views see surfaces the trajectory observed (>= %.0f%% covered)",
-            len(good),
+            good.sum(),
             config.heldout_views,
             100 * HELDOUT_MIN_COVERAGE,
         )
-    poses = np.asarray(candidates).reshape(-1, 4, 4)[chosen]
-    return poses, coverage_arr[chosen] if len(chosen) else np.zeros(0)
+    return np.asarray(candidates).reshape(-1, 4, 4)[chosen], coverage_arr[chosen]
 
 
 def _world(scene: Scene, manhattan_from_cam: np.ndarray) -> np.ndarray:
@@ -315,7 +311,7 @@ def _generate(
     )
 
     with timer.stage("heldout"):
-        heldout, coverage = _select_heldout(config, scene, free, renderer, path.manhattan_from_cam)
+        heldout, coverage = _select_heldout(config, free, renderer, path.manhattan_from_cam)
         if len(heldout) < config.heldout_views:
             logger.warning(
                 "only %d of %d held-out views found off the trajectory", len(heldout), config.heldout_views

@@ -82,10 +82,7 @@ class Renderer:
         )
         self._labels = mesh.labels
         self._materials = mesh.materials
-        v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float32)
-        self._dirs_cam = np.stack(
-            [(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, np.ones_like(u)], axis=-1
-        )
+        self._dirs_cam = camera.pixel_rays()
 
     def cast(self, manhattan_from_cam: np.ndarray) -> dict[str, np.ndarray]:
         """Raw ray-cast results for one pose: ``origin``, ``dirs`` (H×W×3, unit z in the camera),
