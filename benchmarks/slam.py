@@ -2,10 +2,11 @@
 
 Runs the CLI itself, as a user would, on the default synthetic room (640x480, 300 frames, cached
 under ``benchmarks/.cache``) and on ``../shared/data`` icl_office_kt0 and aicl_livingroom1_micro,
-then reads each run's metrics.json: ATE, PSNR of training views / non-keyframes / held-out views,
-depth L1 against the capture and (synthetic) against the true surface, map size, peak memory and
-the wall time of the whole command. The targets of the mapping issue are printed beside them;
-the reference for speed is the 10-minute budget for aicl_livingroom1_micro (ratio = wall / 600 s).
+then reads each run's metrics.json: ATE, PSNR of training views / non-keyframes / held-out views
+(localised against the map, and "@GT" at the aligned ground-truth pose before localisation), depth
+L1 against the capture and (synthetic) against the true surface, map size, peak memory and the wall
+time of the whole command. The targets of the mapping issue are printed beside them; the reference
+for speed is the 10-minute budget for aicl_livingroom1_micro (ratio = wall / 600 s).
 
     .venv/bin/python benchmarks/slam.py [--only room,icl,aicl] [--preset default]
 """
@@ -72,6 +73,8 @@ def run_one(name: str, data: Path, preset: str, out: Path) -> dict:
         "psnr_training_db": group(rendering, "training_views", "psnr_db"),
         "psnr_non_keyframes_db": group(rendering, "non_keyframes", "psnr_db"),
         "psnr_heldout_db": group(rendering, "heldout_views", "psnr_db"),
+        "psnr_heldout_at_gt_pose_db": group(rendering, "heldout_at_gt_pose", "psnr_db"),
+        "heldout_pose_correction_cm": group(rendering, "heldout_views", "pose_correction_cm"),
         "ssim_training": group(rendering, "training_views", "ssim"),
         "depth_l1_training_cm": group(rendering, "training_views", "depth_l1_cm"),
         "true_depth_l1_training_cm": group(rendering, "training_views", "true_depth_l1_cm"),
@@ -105,7 +108,7 @@ def main() -> None:
             rows.append(run_one(name, data, args.preset, root / name))
     header = (
         f"{'data':6} {'frames':>6} {'KFs':>4} {'+MFs':>4} {'ATE cm':>7} {'PSNR tr':>8} {'non-KF':>7} "
-        f"{'held':>6} "
+        f"{'held':>6} {'@GT':>6} "
         f"{'D cap':>6} {'D true':>6} {'Gauss':>7} {'MB':>6} {'RSS MB':>7} {'wall s':>7}  target"
     )
     print("\n" + header)
@@ -114,7 +117,8 @@ def main() -> None:
             f"{r['name']:6} {r['n_frames']:6d} {r['n_keyframes']:4d} {r['n_mapping_frames']:4d} "
             f"{_cell(r['ate_cm']):>7} "
             f"{_cell(r['psnr_training_db']):>8} {_cell(r['psnr_non_keyframes_db']):>7} "
-            f"{_cell(r['psnr_heldout_db']):>6} {_cell(r['depth_l1_training_cm']):>6} "
+            f"{_cell(r['psnr_heldout_db']):>6} {_cell(r['psnr_heldout_at_gt_pose_db']):>6} "
+            f"{_cell(r['depth_l1_training_cm']):>6} "
             f"{_cell(r['true_depth_l1_training_cm']):>6} {r['n_gaussians']:7d} {r['map_size_mb']:6.1f} "
             f"{r['peak_rss_mb']:7.0f} {r['wall_s']:7.0f}  {r['target']}"
         )

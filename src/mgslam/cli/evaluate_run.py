@@ -43,6 +43,14 @@ def register(targets: argparse._SubParsersAction) -> None:
         help="render and compare at this fraction of the image size (default 1, the pinned protocol; "
         "e.g. 0.5 for a map trained at half resolution)",
     )
+    parser.add_argument(
+        "--localize-iters",
+        type=int,
+        default=None,
+        metavar="N",
+        help="localisation steps of each held-out view against the map before it is scored again "
+        "(default: mgslam.mapping.localize.LOCALIZE_ITERS; 0 = only the aligned ground-truth pose)",
+    )
     parser.add_argument("--lpips-dir", type=Path, metavar="DIR", help="folder holding the LPIPS weight files")
     parser.add_argument("--no-report", action="store_true", help="do not write report.html")
     parser.set_defaults(handler=run)
@@ -52,10 +60,13 @@ def run(args: argparse.Namespace) -> int:
     from mgslam.datasets import open_sequence
     from mgslam.eval.report import write_report
     from mgslam.eval.run_evaluation import evaluate_run, format_run_evaluation
+    from mgslam.mapping.localize import LOCALIZE_ITERS
     from mgslam.render import BACKENDS
 
     if args.backend not in BACKENDS:
         raise ConfigError(f"--backend must be one of {', '.join(BACKENDS)}, got {args.backend!r}")
+    if args.localize_iters is not None and args.localize_iters < 0:
+        raise ConfigError(f"--localize-iters must be >= 0, got {args.localize_iters}")
     sequence = open_sequence(args.data, depth_scale=args.depth_scale)
     evaluation = evaluate_run(
         args.run_dir,
@@ -64,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
         backend=args.backend,
         lpips_weights_dir=args.lpips_dir,
         resolution_scale=args.scale,
+        localize_iters=LOCALIZE_ITERS if args.localize_iters is None else args.localize_iters,
     )
     run_info = evaluation["run"]
     print(f"run               {args.run_dir}")

@@ -30,11 +30,9 @@ from mgslam.eval.run_evaluation import (
     RenderedView,
     RunFiles,
     ViewSpec,
-    est_from_gt_alignment,
     evaluate_run_trajectory,
     group_records,
     heldout_sequence,
-    heldout_views,
     read_run,
     render_view,
     select_views,
@@ -206,7 +204,6 @@ def choose_views(records: list[dict]) -> list[tuple[str, dict]]:
 def _render_chosen(
     run: RunFiles,
     sequence: Sequence,
-    trajectory: TrajectoryEvaluation | None,
     chosen: list[tuple[str, dict]],
     every: int,
     scale: float,
@@ -216,16 +213,18 @@ def _render_chosen(
         (v.kind, v.frame_index): v for v in select_views(run, sequence.timestamps, every)
     }
     heldout = heldout_sequence(sequence)
-    if heldout is not None and trajectory is not None and any(r["kind"] == "heldout" for _, r in chosen):
-        specs.update(
-            {(v.kind, v.frame_index): v for v in heldout_views(heldout, est_from_gt_alignment(trajectory))}
-        )
+    for _, record in chosen:
+        if record["kind"] == "heldout":  # rendered at its localised pose, as it was scored
+            pose = np.asarray(record["world_from_cam"], dtype=np.float64)
+            specs[("heldout", record["frame_index"])] = ViewSpec(
+                record["frame_index"], record["timestamp_s"], "heldout", False, pose
+            )
     out = []
     for label, record in chosen:
         spec = specs.get((record["kind"], record["frame_index"]))
         if spec is None:
             continue
-        source = heldout if spec.kind == "heldout" else sequence
+        source = sequence if heldout is None or spec.kind != "heldout" else heldout
         frame = source[spec.frame_index]
         out.append(
             (label, render_view(run, source.camera, spec, frame, backend=backend, resolution_scale=scale))
@@ -346,7 +345,7 @@ def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) 
     rows = []
     with_truth = bool(rendering.get("true_depth"))
     for key, label in VIEW_GROUPS.items():
-        group = rendering["groups"][key]
+        group = rendering["groups"].get(key, {"n": 0})
         if not group["n"]:
             rows.append([label, "0", "-", "-", "-", "-"] + (["-"] if with_truth else []))
             continue
@@ -365,13 +364,23 @@ def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) 
     notes = [
         f"training views: the sampled frames (every {rendering['every']}th) that are keyframes; "
         "non-keyframes: the other sampled frames; every keyframe: all keyframes at their final pose; "
-        "held-out views: rendered at the ground-truth pose mapped into the estimate's frame "
-        "by the ATE alignment.",
+        "held-out at GT pose: the held-out views rendered at the ground-truth pose mapped into "
+        "the estimate's frame by the ATE alignment; held-out views: the same views after that pose is "
+        "localised against the map"
+        + (
+            f" (mean correction {rendering['groups']['heldout_views']['pose_correction_cm']:.2f} cm, "
+            f"{rendering['groups']['heldout_views']['pose_correction_deg']:.3f} deg)"
+            if "pose_correction_cm" in rendering["groups"].get("heldout_views", {})
+            else ""
+        )
+        + ".",
         f"Colour metrics on {rendering['colour_pixels']}; depth: {rendering['depth']}"
         + (f"; {rendering['true_depth']}." if with_truth else "."),
         f"LPIPS: {rendering['lpips']}. Render backend: {rendering['backend']}; images at "
         f"{rendering.get('resolution_scale', 1.0):g}x the captured size.",
     ]
+    if rendering.get("heldout_localization"):
+        notes.append(rendering["heldout_localization"] + ".")
     if rendering["heldout_note"]:
         notes.append(rendering["heldout_note"] + ".")
     for item in rendering["unreadable_views"]:
@@ -431,7 +440,7 @@ def write_report(
     if rendering is not None:
         chosen = choose_views(rendering["views"])
         scale = rendering.get("resolution_scale", 1.0)
-        views = _render_chosen(run, sequence, trajectory, chosen, rendering["every"], scale, backend)
+        views = _render_chosen(run, sequence, chosen, rendering["every"], scale, backend)
     generated = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     title = f"mgslam run report — {run.root.name}"
     page = "\n".join(

@@ -10,9 +10,13 @@ frame), ``keyframes.txt`` (TUM, the keyframes' final poses) and ``map.ply`` (3DG
   protocol) and of every keyframe, compared with the captured frame (PSNR, SSIM, depth L1, LPIPS
   when its weights are installed) and summarised per group: ``training_views`` (sampled frames that
   are keyframes), ``non_keyframes`` (sampled frames that are not), ``keyframes`` (every keyframe:
-  the PSNR-per-keyframe curve) and, for synthetic data with a ``heldout/`` folder,
-  ``heldout_views``, rendered at the ground-truth pose mapped into the estimate's world frame
-  through the inverse of the ATE alignment.
+  the PSNR-per-keyframe curve) and, for synthetic data with a ``heldout/`` folder, the held-out
+  views: ``heldout_at_gt_pose`` rendered at the ground-truth pose mapped into the estimate's world
+  frame through the inverse of the ATE alignment, and ``heldout_views`` rendered after that pose
+  is localised against the map (:func:`mgslam.mapping.localize.localize_frame`, the test-time
+  pose optimisation of pose-free novel-view evaluation): the global alignment leaves about the ATE
+  (a centimetre, a few tenths of a degree) between a view and the map around it, which shifts a
+  render by pixels. Each localised record gives its pose correction.
 
 Colour metrics are taken on the *valid* pixels: captured pixels that are not pure black (this
 drops the black border that undistortion leaves; every pixel when none is black). Depth L1 is
@@ -61,6 +65,12 @@ from mgslam.io.association import associate_timestamps
 from mgslam.io.ply_gaussians import read_gaussian_ply, sh_dc_to_rgb
 from mgslam.io.trajectory import read_tum_trajectory
 from mgslam.mapping.keyframe_window import resize_depth
+from mgslam.mapping.localize import (
+    LOCALIZE_ITERS,
+    LOCALIZE_LAMBDA_DEPTH,
+    LOCALIZE_RESOLUTION_SCALE,
+    localize_frame,
+)
 from mgslam.pipeline.run_dir import RunDirectory
 from mgslam.render import GaussianParams, render, resolve_backend
 from mgslam.types import Camera, Frame
@@ -76,7 +86,10 @@ VIEW_GROUPS = {
     "non_keyframes": "non-keyframes",
     "keyframes": "every keyframe",
     "heldout_views": "held-out views",
+    "heldout_at_gt_pose": "held-out at GT pose",
 }
+#: Kinds of the held-out records: localised against the map, and at the aligned ground-truth pose.
+HELDOUT_KINDS = {"heldout": "heldout_views", "heldout_at_gt_pose": "heldout_at_gt_pose"}
 #: Description of the pixels colour metrics are taken on (see the module docstring).
 COLOUR_MASK_RULE = "captured pixels that are not pure black (all pixels when every one is)"
 TRUE_DEPTH_RULE = (
@@ -221,9 +234,9 @@ class ViewSpec:
     """One view to render: a frame of a sequence and the pose (estimate's world frame) to render at.
 
     Attributes:
-        frame_index: index in its sequence (the held-out sequence for ``kind == "heldout"``).
+        frame_index: index in its sequence (the held-out sequence for the held-out kinds).
         timestamp_s: the frame's timestamp.
-        kind: ``"keyframe"``, ``"non_keyframe"`` or ``"heldout"``.
+        kind: ``"keyframe"``, ``"non_keyframe"``, ``"heldout"`` (localised) or ``"heldout_at_gt_pose"``.
         sampled: the frame is one of the protocol's every-N-th frames.
         world_from_cam: 4×4 pose the map is rendered at.
     """
@@ -237,8 +250,8 @@ class ViewSpec:
 
 def view_groups(kind: str, sampled: bool) -> list[str]:
     """The keys of :data:`VIEW_GROUPS` a view of ``kind`` (see :class:`ViewSpec`) counts in."""
-    if kind == "heldout":
-        return ["heldout_views"]
+    if kind in HELDOUT_KINDS:
+        return [HELDOUT_KINDS[kind]]
     groups = ["keyframes"] if kind == "keyframe" else []
     if sampled:
         groups.append("training_views" if kind == "keyframe" else "non_keyframes")
@@ -275,7 +288,8 @@ def select_views(run: RunFiles, frame_timestamps_s: np.ndarray, every: int) -> l
 
 
 def heldout_views(heldout: Sequence, est_world_from_gt_world: np.ndarray) -> list[ViewSpec]:
-    """The held-out frames at their ground-truth poses moved into the estimate's world frame.
+    """The held-out frames at their ground-truth poses moved into the estimate's world frame
+    (kind ``"heldout_at_gt_pose"``).
 
     Raises:
         DatasetError: the held-out sequence has no per-frame ground-truth pose.
@@ -290,10 +304,9 @@ def heldout_views(heldout: Sequence, est_world_from_gt_world: np.ndarray) -> lis
         raise DatasetError(
             f"{heldout.path}: {missing} of {len(heldout)} held-out frames have no ground-truth pose"
         )
-    return [
-        ViewSpec(i, float(t), "heldout", False, est_world_from_gt_world @ gt_world_from_cam[pose_of[i]])
-        for i, t in enumerate(heldout.timestamps)
-    ]
+    poses = est_world_from_gt_world @ gt_world_from_cam[[pose_of[i] for i in range(len(heldout))]]
+    kind = "heldout_at_gt_pose"
+    return [ViewSpec(i, float(t), kind, False, poses[i]) for i, t in enumerate(heldout.timestamps)]
 
 
 @dataclass
@@ -424,14 +437,20 @@ def group_records(views: list[dict]) -> dict[str, list[dict]]:
 def summarise_group(records: list[dict]) -> dict:
     """Means over a group's views: ``n``, ``psnr_db``, ``ssim``, ``depth_l1_cm`` (None without
     depth), ``true_depth_l1_cm`` (None without a scene mesh), ``lpips``
-    (:data:`LPIPS_NOT_AVAILABLE` without weights); only ``n`` when empty."""
+    (:data:`LPIPS_NOT_AVAILABLE` without weights), and ``pose_correction_cm`` /
+    ``pose_correction_deg`` for localised views; only ``n`` when empty."""
     if not records:
         return {"n": 0}
     metrics = [_metrics_of(r) for r in records]
     depths = [m.depth_l1_cm for m in metrics if m.depth_l1_cm is not None]
     true_depths = [m.true_depth_l1_cm for m in metrics if m.true_depth_l1_cm is not None]
     lpips = [m.lpips for m in metrics if m.lpips is not None]
-    return {
+    corrections = {
+        key: float(np.mean([r[key] for r in records]))
+        for key in ("pose_correction_cm", "pose_correction_deg")
+        if all(key in r for r in records)
+    }
+    return corrections | {
         "n": len(records),
         "psnr_db": jsonable_float(float(np.mean([m.psnr_db for m in metrics]))),
         "ssim": float(np.mean([m.ssim for m in metrics])),
@@ -450,7 +469,10 @@ def rendering_table(evaluation: dict) -> str:
     groups = group_records(rendering["views"])
     table = format_rendering_table({VIEW_GROUPS[k]: [_metrics_of(r) for r in v] for k, v in groups.items()})
     # The last line is the pinned protocol; this run's line adds any departure from it.
-    return table.rsplit("\n", 1)[0] + "\n" + rendering["protocol"]
+    lines = [table.rsplit("\n", 1)[0], rendering["protocol"]]
+    if rendering.get("heldout_localization"):
+        lines.append(rendering["heldout_localization"])
+    return "\n".join(lines)
 
 
 def format_run_evaluation(evaluation: dict, run_dir: str | Path, sequence: Sequence) -> str:
@@ -477,6 +499,17 @@ def _rendering_protocol(every: int, resolution_scale: float) -> str:
     return line
 
 
+def heldout_localization_rule(localize_iters: int) -> str:
+    """How the held-out views were localised before scoring (one sentence)."""
+    if localize_iters <= 0:
+        return "held-out views scored at the aligned ground-truth pose only (no localisation)"
+    return (
+        f"held-out views scored at the aligned ground-truth pose and after localising that pose against "
+        f"the map: {localize_iters} Adam steps on the 6-DoF pose, colour L1 + {LOCALIZE_LAMBDA_DEPTH:g} x "
+        f"depth L1 (m) at {LOCALIZE_RESOLUTION_SCALE:g}x resolution, the map frozen"
+    )
+
+
 def _ground_truth_by_frame(sequence: Sequence | None) -> dict[int, np.ndarray]:
     """``{frame index: 4×4 ground-truth world_from_cam}`` of the frames that have one."""
     ground_truth = None if sequence is None else sequence.ground_truth()
@@ -500,10 +533,12 @@ def evaluate_rendering(
     backend: str = "auto",
     lpips_weights_dir: str | Path | None = None,
     resolution_scale: float = 1.0,
+    localize_iters: int = LOCALIZE_ITERS,
 ) -> dict:
     """Renders and scores the views of :func:`select_views` and the held-out views (when the
-    sequence has them and ``trajectory`` gives the alignment); the ``rendering`` part of
-    :func:`evaluate_run`.
+    sequence has them and ``trajectory`` gives the alignment: each at the aligned ground-truth pose
+    and, unless ``localize_iters`` is 0, after that many localisation steps); the ``rendering``
+    part of :func:`evaluate_run`.
 
     Raises:
         EvaluationError: no frame of the sequence has a pose in the run.
@@ -529,6 +564,18 @@ def evaluate_rendering(
         if surface is not None
         else {}
     )
+    def score(source: Sequence, spec: ViewSpec, frame: Frame) -> dict:
+        view = render_view(
+            run, source.camera, spec, frame, backend=backend, resolution_scale=resolution_scale
+        )
+        poses = true_poses.get("heldout" if spec.kind in HELDOUT_KINDS else "trajectory", {})
+        true_pose = poses.get(spec.frame_index)
+        true_depth = None
+        if true_pose is not None:
+            true_depth = surface.depth(view_camera(source.camera, resolution_scale), true_pose)
+        metrics = score_view(view, lpips_weights_dir=lpips_weights_dir, true_depth_m=true_depth)
+        return _view_record(spec, metrics)
+
     records, unreadable = [], []
     for source, spec in jobs:
         try:
@@ -537,20 +584,24 @@ def evaluate_rendering(
             logger.warning("view of frame %d left out: %s", spec.frame_index, exc)
             unreadable.append({"frame_index": spec.frame_index, "kind": spec.kind, "error": str(exc)})
             continue
-        view = render_view(
-            run, source.camera, spec, frame, backend=backend, resolution_scale=resolution_scale
-        )
-        poses = true_poses.get("heldout" if spec.kind == "heldout" else "trajectory", {})
-        true_pose = poses.get(spec.frame_index)
-        true_depth = None
-        if true_pose is not None:
-            true_depth = surface.depth(view_camera(source.camera, resolution_scale), true_pose)
-        records.append(
-            _view_record(spec, score_view(view, lpips_weights_dir=lpips_weights_dir, true_depth_m=true_depth))
-        )
+        records.append(score(source, spec, frame))
+        if spec.kind == "heldout_at_gt_pose" and localize_iters > 0:
+            localized = localize_frame(
+                run.gaussians, source.camera, spec.world_from_cam, frame.rgb, frame.depth,
+                iters=localize_iters, background=run.background, backend=backend,
+            )
+            localized_spec = replace(spec, kind="heldout", world_from_cam=localized.world_from_cam)
+            record = score(source, localized_spec, frame)
+            record.update(pose_correction_cm=100.0 * localized.correction_m,
+                          pose_correction_deg=localized.correction_deg,
+                          world_from_cam=localized.world_from_cam.tolist())
+            records.append(record)
+    if heldout is not None and trajectory is not None and localize_iters <= 0:
+        heldout_note = "held-out views not localised against the map (localize_iters 0)"
     lpips_found = find_lpips_weights(lpips_weights_dir) is not None
     return {
         "protocol": _rendering_protocol(every, resolution_scale),
+        "heldout_localization": heldout_localization_rule(localize_iters) if heldout is not None else None,
         "every": every,
         "resolution_scale": resolution_scale,
         "backend": resolve_backend(backend, run.gaussians.means.device),
@@ -573,6 +624,7 @@ def evaluate_run(
     backend: str = "auto",
     lpips_weights_dir: str | Path | None = None,
     resolution_scale: float = 1.0,
+    localize_iters: int = LOCALIZE_ITERS,
     write_metrics: bool = True,
 ) -> dict:
     """Evaluates a finished run against its dataset (see the module docstring) and, unless
@@ -586,6 +638,8 @@ def evaluate_run(
         lpips_weights_dir: where to look first for the LPIPS weights.
         resolution_scale: render and compare at this fraction of the image size (1 in the
             protocol; 0.5, say, to score a map at the mapping resolution it was trained at).
+        localize_iters: localisation steps of each held-out view before it is scored again
+            (0: held-out views only at the aligned ground-truth pose).
 
     Returns:
         JSON-ready dict: ``protocol``, ``dataset``, ``run`` (poses, keyframes, Gaussians, map.ply
@@ -623,6 +677,7 @@ def evaluate_run(
             backend=backend,
             lpips_weights_dir=lpips_weights_dir,
             resolution_scale=resolution_scale,
+            localize_iters=localize_iters,
         )
     evaluation = {
         "protocol": EVALUATION_PROTOCOL,

@@ -80,10 +80,12 @@ def test_views_are_split_into_training_views_non_keyframes_keyframes_and_heldout
     views = {(v["kind"], v["frame_index"]): v["sampled"] for v in rendering["views"]}
     expected = {("keyframe", i): i % 5 == 0 for i in KEYFRAMES}
     expected[("non_keyframe", 10)] = True
-    expected.update({("heldout", i): False for i in range(N_HELDOUT)})
+    for kind in ("heldout", "heldout_at_gt_pose"):
+        expected.update({(kind, i): False for i in range(N_HELDOUT)})
     assert views == expected
     counts = {key: group["n"] for key, group in rendering["groups"].items()}
-    assert counts == {"training_views": 2, "non_keyframes": 1, "keyframes": 4, "heldout_views": N_HELDOUT}
+    assert counts == {"training_views": 2, "non_keyframes": 1, "keyframes": 4, "heldout_views": N_HELDOUT,
+                      "heldout_at_gt_pose": N_HELDOUT}
     assert rendering["every"] == 5 and "departs" not in rendering["protocol"]
 
 
@@ -106,7 +108,7 @@ def test_heldout_poses_are_ground_truth_moved_into_the_estimate_frame(exact_run,
     specs = heldout_views(sequence.heldout(), est_from_gt_alignment(trajectory))
     expected = EST_FROM_GT @ gt_poses(N_HELDOUT, phase=0.07)
     np.testing.assert_allclose(np.stack([s.world_from_cam for s in specs]), expected, atol=1e-5)
-    assert [s.kind for s in specs] == ["heldout"] * N_HELDOUT
+    assert [s.kind for s in specs] == ["heldout_at_gt_pose"] * N_HELDOUT
 
 
 def test_metrics_json_gets_the_evaluation_and_keeps_other_keys(exact_run):
@@ -137,10 +139,30 @@ def test_pose_errors_of_non_keyframes_lower_only_their_psnr(tmp_path, sequence):
     groups = evaluation["rendering"]["groups"]
     assert groups["training_views"]["psnr_db"] > 55 and groups["keyframes"]["psnr_db"] > 55
     assert groups["non_keyframes"]["psnr_db"] < 30
-    assert groups["heldout_views"]["psnr_db"] < 55  # the alignment now absorbs part of the offset
+    # The alignment now absorbs part of the offset: the held-out views at the aligned GT pose are
+    # off by it, and localising them against the map takes most of it back.
+    at_gt, localized = groups["heldout_at_gt_pose"], groups["heldout_views"]
+    assert at_gt["psnr_db"] < 30 and localized["psnr_db"] > at_gt["psnr_db"] + 10
+    assert localized["pose_correction_cm"] > 0.5
     assert evaluation["trajectory"]["ate_m"]["rmse"] > 0.01
     assert evaluation["trajectory"]["keyframe_ate_m"]["rmse"] < 1e-6
     assert not (root / "metrics.json").read_text().count("evaluation")
+
+
+def test_localising_heldout_views_of_the_exact_map_keeps_their_pose(exact_run):
+    _, evaluation = exact_run
+    groups = evaluation["rendering"]["groups"]
+    assert groups["heldout_views"]["pose_correction_cm"] < 0.01
+    at_gt_psnr_db = groups["heldout_at_gt_pose"]["psnr_db"]
+    assert groups["heldout_views"]["psnr_db"] == pytest.approx(at_gt_psnr_db, abs=0.1)
+    assert "Adam steps on the 6-DoF pose" in evaluation["rendering"]["heldout_localization"]
+
+
+def test_heldout_views_are_scored_at_the_aligned_pose_only_without_localisation(tmp_path, sequence):
+    evaluation = evaluate_run(write_run(tmp_path / "run"), sequence, localize_iters=0, write_metrics=False)
+    groups = evaluation["rendering"]["groups"]
+    assert groups["heldout_views"]["n"] == 0 and groups["heldout_at_gt_pose"]["n"] == N_HELDOUT
+    assert "not localised" in evaluation["rendering"]["heldout_note"]
 
 
 def test_an_unreadable_frame_is_left_out_and_reported(tmp_path, dataset):
