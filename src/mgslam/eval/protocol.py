@@ -31,6 +31,9 @@ mgslam evaluation protocol
   depth L1 in cm of the expected rendered depth (blend / alpha) on pixels valid in both depths (and
   against the true surface where the data set has its scene mesh); LPIPS only when its weights are
   installed locally.
+- Held-out views (synthetic data): scored at the ground-truth pose moved into the estimate's frame
+  by the ATE alignment, and after localising that pose against the frozen map (6-DoF pose only,
+  colour + depth L1); both are reported, with the mean pose correction.
 - Completion and mesh: NICE-SLAM definitions ({MESH_SAMPLES} samples; accuracy, completion,
   completion ratio < {MESH_THRESHOLD_M * 100:g} cm), F-score at {MESH_THRESHOLD_M * 100:g} cm.
 """
