@@ -1,6 +1,6 @@
 import json
 
-from tests.unit.eval.tiny_run import write_dataset, write_run
+from tests.unit.eval.tiny_run import N_HELDOUT, write_dataset, write_run
 
 from mgslam.cli import main
 
@@ -27,3 +27,14 @@ def test_eval_run_bad_input_is_one_line_and_exit_code_2(tmp_path, capsys):
     assert main(["eval", "run", str(run), str(data), "--backend", "metal", "--no-report"]) == 2
     assert "--backend must be one of" in capsys.readouterr().err
     assert not (run / "report.html").exists()
+
+
+def test_eval_run_localize_iters_sets_the_heldout_localisation(tmp_path, capsys):
+    data, run = write_dataset(tmp_path / "data"), write_run(tmp_path / "run")
+    assert main(["eval", "run", str(run), str(data), "--localize-iters", "0", "--no-report"]) == 0
+    out = capsys.readouterr().out
+    assert "no localisation" in out
+    groups = json.loads((run / "metrics.json").read_text())["evaluation"]["rendering"]["groups"]
+    assert groups["heldout_views"]["n"] == 0 and groups["heldout_at_gt_pose"]["n"] == N_HELDOUT
+    assert main(["eval", "run", str(run), str(data), "--localize-iters", "-1", "--no-report"]) == 2
+    assert "--localize-iters must be >= 0" in capsys.readouterr().err
