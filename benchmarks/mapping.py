@@ -6,11 +6,13 @@ refinement, then renders every keyframe ("training views"), every 5th other fram
 ("non-keyframes") and the ``heldout/`` views when the folder has them, at the mapping resolution
 and at full resolution. Also times one mapping iteration (render + loss + backward) of the final map with
 the native ``cpu`` renderer against the pure-PyTorch reference in the same process, and (unless
-``--quick``) sweeps the opacity pruning threshold. Prints tables, writes
+``--quick``) sweeps the opacity pruning threshold. ``--keyframes FILE`` maps exactly the frames a
+TUM file lists instead (a run's ``keyframes.txt``: the frames that run mapped, here at the
+ground-truth poses, which separates map quality from tracking error). Prints tables, writes
 benchmarks/results/mapping.json.
 
     .venv/bin/python benchmarks/mapping.py [--quick] [--sequence icl_office_kt0] [--preset cpu]
-        [--frames 100] [--kf-every 10] [--set name=value ...] [--data DIR] [--poses FILE]
+        [--frames 100] [--kf-every 10] [--keyframes FILE] [--set name=value ...] [--data DIR] [--poses FILE]
 """
 
 from __future__ import annotations
@@ -170,6 +172,9 @@ def main() -> None:
     parser.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE", help="MappingConfig overrides")
     parser.add_argument("--no-sweep", action="store_true", help="skip the pruning-threshold sweep")
     parser.add_argument("--poses", type=Path, default=None, help="TUM trajectory to use instead of the GT")
+    parser.add_argument("--keyframes", type=Path, default=None,
+                        help="map the frames this TUM file lists (e.g. a run's keyframes.txt) instead of "
+                        "every --kf-every-th of the first --frames")
     parser.add_argument("--output", type=Path, default=RESULTS)
     parser.add_argument("--save-ply", type=Path, default=None, help="also write the final map here")
     args = parser.parse_args()
@@ -179,10 +184,17 @@ def main() -> None:
     if not path.is_dir():
         sys.exit(f"benchmark needs {path} (../shared/data); not found")
     sequence = open_sequence(path)
+    if args.keyframes:
+        frame_idx, _ = associate_timestamps(sequence.timestamps, read_tum_trajectory(args.keyframes)[0])
+        keyframes = sorted(int(i) for i in frame_idx)
+        if not keyframes:
+            sys.exit(f"--keyframes {args.keyframes}: no timestamp matches a frame of {path}")
+        n_frames = keyframes[-1] + 1
+    else:
+        n_frames = min(args.frames or (40 if args.quick else 100), len(sequence))
+        keyframes = list(range(0, n_frames, args.kf_every))
     if args.poses:
         sequence = PosedSequence(sequence, args.poses)
-    n_frames = min(args.frames or (40 if args.quick else 100), len(sequence))
-    keyframes = list(range(0, n_frames, args.kf_every))
     others = [i for i in range(0, n_frames, 5) if i not in keyframes]
     overrides = parse_overrides(args.set)
     if args.quick:
@@ -212,8 +224,9 @@ def main() -> None:
 
     cam = mapper.map_camera
     print(
-        f"mapping benchmark: {path.name}, frames 0-{n_frames - 1}, {len(keyframes)} keyframes (every "
-        f"{args.kf_every}), preset {args.preset} {overrides or ''}, mapping at {cam.width}x{cam.height}, "
+        f"mapping benchmark: {path.name}, frames 0-{n_frames - 1}, {len(keyframes)} keyframes "
+        f"({args.keyframes.name if args.keyframes else f'every {args.kf_every}'}), "
+        f"preset {args.preset} {overrides or ''}, mapping at {cam.width}x{cam.height}, "
         f"{'poses ' + args.poses.name if args.poses else 'ground-truth poses'}; "
         f"load average {load_before[0]:.1f} (2-core machine, shared)"
     )

@@ -158,10 +158,10 @@ class MappingConfig:
 #: half-resolution keyframe optimisation, fewer iterations and a 600-step full-resolution
 #: refinement (through ``mgslam run`` +0.9 dB on the synthetic room's training views and +0.7 dB
 #: on aicl_livingroom1_micro over 300 steps, for 53 s and 45 s more), and a depth weight of 0.5
-#: instead of the paper's 0.1 (mapping the room's 34 mapped frames at ground-truth poses: held-out
-#: views 32.9 -> 33.9 dB, training views 40.3 -> 39.6 dB; through ``mgslam run``: depth L1 of the
-#: training views 0.53 -> 0.35 cm on icl_office_kt0 and 0.95 -> 0.41 cm on aicl_livingroom1_micro,
-#: for 0.7 and 0.2 dB of training-view PSNR).
+#: instead of the paper's 0.1 (``benchmarks/mapping.py --keyframes`` on the room's 34 mapped frames
+#: at ground-truth poses: held-out views 32.9 -> 33.9 dB, training views 40.3 -> 40.1 dB; through
+#: ``mgslam run``: depth L1 of the training views 0.53 -> 0.35 cm on icl_office_kt0 and
+#: 0.95 -> 0.41 cm on aicl_livingroom1_micro, for 0.7 and 0.2 dB of training-view PSNR).
 MAPPING_PRESETS: dict[str, MappingConfig] = {
     "paper": replace(MappingConfig(), prune_opacity=0.6),
     "cpu": replace(MappingConfig(), resolution_scale=0.5, iters_per_keyframe=60, refine_iters=600,

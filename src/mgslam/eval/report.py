@@ -224,7 +224,7 @@ def _render_chosen(
         spec = specs.get((record["kind"], record["frame_index"]))
         if spec is None:
             continue
-        source = sequence if heldout is None or spec.kind != "heldout" else heldout
+        source = heldout if spec.kind == "heldout" else sequence
         frame = source[spec.frame_index]
         out.append(
             (label, render_view(run, source.camera, spec, frame, backend=backend, resolution_scale=scale))
@@ -344,6 +344,7 @@ def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) 
         return f'<h2>Rendering</h2>\n<p class="note">{html.escape(evaluation["rendering_note"])}</p>'
     rows = []
     with_truth = bool(rendering.get("true_depth"))
+    localised = rendering["groups"].get("heldout_views", {})
     for key, label in VIEW_GROUPS.items():
         group = rendering["groups"].get(key, {"n": 0})
         if not group["n"]:
@@ -368,9 +369,9 @@ def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) 
         "the estimate's frame by the ATE alignment; held-out views: the same views after that pose is "
         "localised against the map"
         + (
-            f" (mean correction {rendering['groups']['heldout_views']['pose_correction_cm']:.2f} cm, "
-            f"{rendering['groups']['heldout_views']['pose_correction_deg']:.3f} deg)"
-            if "pose_correction_cm" in rendering["groups"].get("heldout_views", {})
+            f" (mean correction {localised['pose_correction_cm']:.2f} cm, "
+            f"{localised['pose_correction_deg']:.3f} deg)"
+            if "pose_correction_cm" in localised
             else ""
         )
         + ".",

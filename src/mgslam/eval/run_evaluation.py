@@ -68,7 +68,6 @@ from mgslam.mapping.keyframe_window import resize_depth
 from mgslam.mapping.localize import (
     LOCALIZE_ITERS,
     LOCALIZE_LAMBDA_DEPTH,
-    LOCALIZE_RESOLUTION_SCALE,
     localize_frame,
 )
 from mgslam.pipeline.run_dir import RunDirectory
@@ -506,7 +505,7 @@ def heldout_localization_rule(localize_iters: int) -> str:
     return (
         f"held-out views scored at the aligned ground-truth pose and after localising that pose against "
         f"the map: {localize_iters} Adam steps on the 6-DoF pose, colour L1 + {LOCALIZE_LAMBDA_DEPTH:g} x "
-        f"depth L1 (m) at {LOCALIZE_RESOLUTION_SCALE:g}x resolution, the map frozen"
+        f"depth L1 (m) at full resolution, the map frozen"
     )
 
 

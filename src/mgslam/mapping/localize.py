@@ -16,14 +16,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-import cv2
 import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
 from mgslam.config.mapping import MappingConfig
 from mgslam.geometry import invert
-from mgslam.mapping.keyframe_window import resize_depth
 from mgslam.mapping.losses import KeyframeTargets, mapping_loss
 from mgslam.render import GaussianParams, render
 from mgslam.render.pose import exp_se3_torch
@@ -31,7 +29,6 @@ from mgslam.types import Camera
 
 #: Defaults of :func:`localize_frame` (evaluation records them in its protocol line).
 LOCALIZE_ITERS = 50
-LOCALIZE_RESOLUTION_SCALE = 1.0
 LOCALIZE_LAMBDA_DEPTH = 1.0
 LOCALIZE_LR = 1e-3
 
@@ -62,7 +59,6 @@ def localize_frame(
     depth_m: np.ndarray,
     *,
     iters: int = LOCALIZE_ITERS,
-    resolution_scale: float = LOCALIZE_RESOLUTION_SCALE,
     lambda_depth: float = LOCALIZE_LAMBDA_DEPTH,
     lr: float = LOCALIZE_LR,
     background: tuple[float, float, float] | None = None,
@@ -71,25 +67,29 @@ def localize_frame(
     """Refines ``guess_world_from_cam`` so the frozen map rendered there matches the frame; returns
     the pose of the lowest loss seen over the ``iters`` steps (never worse than the guess).
 
+    The optimisation runs at the frame's own resolution: on resized images the render and the
+    area-averaged target differ even at the true pose, which biased the pose (an exact map's view
+    moved by 1.6 cm at half resolution).
+
     Args:
         gaussians: the map (not modified; no gradient reaches it).
-        camera: intrinsics of ``rgb`` / ``depth_m``.
+        camera: intrinsics of ``rgb`` / ``depth_m`` (and the size the map is rendered at).
         guess_world_from_cam: 4×4 starting pose, metres; must be within a few centimetres and a
             degree or so of the truth (Adam moves at most about ``lr`` per step and twist unit).
         rgb: H×W×3 uint8 captured colour.
         depth_m: H×W float32 captured depth, metres, 0 = invalid (no depth term there).
         iters: Adam steps (0 returns the guess).
-        resolution_scale: the images are resized by this factor for the optimisation.
         lambda_depth: weight of the depth L1 (metres) beside the colour L1.
         lr: Adam learning rate of the twist ``(rho [m], phi [rad])``.
         background: RGB in 0..1 the map is rendered on.
         backend: :func:`mgslam.render.render` backend.
     """
+    if rgb.shape[:2] != (camera.height, camera.width) or depth_m.shape != rgb.shape[:2]:
+        raise ValueError(
+            f"localize_frame: colour {rgb.shape[:2]} and depth {depth_m.shape} must both be the "
+            f"camera's {camera.height}x{camera.width}"
+        )
     guess = np.asarray(guess_world_from_cam, dtype=np.float64)
-    cam = camera if resolution_scale == 1.0 else camera.scaled(resolution_scale)
-    size = (cam.width, cam.height)
-    if rgb.shape[:2] != (cam.height, cam.width):
-        rgb, depth_m = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA), resize_depth(depth_m, *size)
     target = KeyframeTargets(rgb=torch.from_numpy(rgb).float() / 255.0,
                              depth_m=torch.from_numpy(np.asarray(depth_m, np.float32)))
     config = replace(MappingConfig(), lambda_depth=lambda_depth, lambda_semantic=0.0)
@@ -98,24 +98,27 @@ def localize_frame(
                             g.opacity_logits.detach(), g.colors.detach())
     delta = torch.zeros(6, requires_grad=True)
     optimiser = torch.optim.Adam([delta], lr=lr)
-    losses, best = [], (float("inf"), torch.zeros(6))
-    for _ in range(iters):
-        out = render(frozen, cam, guess, pose_delta=delta, background=background, backend=backend)
+    loss_start = best_loss = float("nan")
+    best_delta = torch.zeros(6)
+    for step in range(iters):
+        out = render(frozen, camera, guess, pose_delta=delta, background=background, backend=backend)
         loss, _ = mapping_loss(out, target, config)
-        losses.append(float(loss.detach()))
-        if losses[-1] < best[0]:
-            best = (losses[-1], delta.detach().clone())
+        value = float(loss.detach())
+        if step == 0:
+            loss_start = best_loss = value
+        elif value < best_loss:
+            best_loss, best_delta = value, delta.detach().clone()
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
     with torch.no_grad():
-        cam_from_world = exp_se3_torch(best[1].double()).numpy() @ invert(guess)
+        cam_from_world = exp_se3_torch(best_delta.double()).numpy() @ invert(guess)
     refined = invert(cam_from_world)
     angle = float(np.degrees(Rotation.from_matrix(guess[:3, :3].T @ refined[:3, :3]).magnitude()))
     return LocalizedPose(
         world_from_cam=refined,
         correction_m=float(np.linalg.norm(refined[:3, 3] - guess[:3, 3])),
         correction_deg=angle,
-        loss_start=losses[0] if losses else float("nan"),
-        loss_end=best[0] if losses else float("nan"),
+        loss_start=loss_start,
+        loss_end=best_loss,
     )

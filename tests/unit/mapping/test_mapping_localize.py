@@ -53,7 +53,7 @@ def test_localize_recovers_a_centimetre_and_a_third_of_a_degree() -> None:
     rgb, depth = frame_of(gaussians, truth)
     guess = perturbed(np.array([0.012, -0.008, 0.01]), 0.35, np.array([0.3, 1.0, -0.2]))
     start_m, start_deg = pose_error(guess, truth)
-    result = localize_frame(gaussians, CAMERA, guess, rgb, depth, iters=120, resolution_scale=1.0)
+    result = localize_frame(gaussians, CAMERA, guess, rgb, depth, iters=120)
     end_m, end_deg = pose_error(result.world_from_cam, truth)
     assert end_m < 0.2 * start_m and end_deg < 0.25 * start_deg
     assert result.loss_end < 0.5 * result.loss_start
@@ -65,7 +65,7 @@ def test_localize_keeps_the_true_pose_and_leaves_the_map_alone() -> None:
     gaussians = cloud_map(seed=1)
     means = gaussians.means.clone()
     rgb, depth = frame_of(gaussians, np.eye(4))
-    result = localize_frame(gaussians, CAMERA, np.eye(4), rgb, depth, iters=30, resolution_scale=1.0)
+    result = localize_frame(gaussians, CAMERA, np.eye(4), rgb, depth, iters=30)
     drift_m, drift_deg = pose_error(result.world_from_cam, np.eye(4))
     assert drift_m < 2e-3 and drift_deg < 0.05
     assert torch.equal(gaussians.means, means) and gaussians.means.grad is None
