@@ -26,7 +26,7 @@ import numpy as np
 from _common import cached_synthetic, write_results
 from mgslam.config.slam import slam_preset
 from mgslam.datasets import open_sequence
-from mgslam.pipeline.run_dir import RunDirectory
+from mgslam.io.run_dir import RunDirectory
 from mgslam.pipeline.system import SlamSystem
 
 REPO = Path(__file__).resolve().parents[1]

@@ -15,8 +15,8 @@ from mgslam.errors import MgslamError
 from mgslam.eval.run_evaluation import evaluate_run
 from mgslam.eval.trajectory import evaluate_trajectory_files
 from mgslam.io.ply_gaussians import read_gaussian_ply
+from mgslam.io.run_dir import RunDirectory
 from mgslam.io.trajectory import read_tum_trajectory
-from mgslam.pipeline.run_dir import RunDirectory
 from mgslam.pipeline.system import MEMORY_EVERY_FRAMES, SlamSystem
 
 TINY_MAPPING = MappingConfig(resolution_scale=0.5, iters_per_keyframe=4, refine_iters=6, densify_every=0)

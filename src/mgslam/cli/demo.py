@@ -39,7 +39,7 @@ def _synthesise(ctx: DemoContext) -> None:
 
 def _slam(ctx: DemoContext) -> None:
     from mgslam.datasets import open_sequence
-    from mgslam.pipeline.run_dir import RunDirectory
+    from mgslam.io.run_dir import RunDirectory
     from mgslam.pipeline.system import SlamSystem
 
     ctx.results["sequence"] = open_sequence(ctx.data)

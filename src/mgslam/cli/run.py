@@ -61,7 +61,7 @@ def resolve_config(args: argparse.Namespace) -> SlamConfig:
 
 def run(args: argparse.Namespace) -> int:
     from mgslam.datasets import open_sequence
-    from mgslam.pipeline.run_dir import RunDirectory
+    from mgslam.io.run_dir import RunDirectory
     from mgslam.pipeline.system import SlamSystem
 
     config = resolve_config(args)

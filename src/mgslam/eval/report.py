@@ -38,7 +38,7 @@ from mgslam.eval.run_evaluation import (
     select_views,
 )
 from mgslam.eval.trajectory import ErrorStats, TrajectoryEvaluation
-from mgslam.pipeline.run_dir import RunDirectory
+from mgslam.io.run_dir import RunDirectory
 from mgslam.utils.atomic import atomic_write_text
 
 #: Colour error shown in the view grid: mean absolute RGB difference, this value drawn as white.

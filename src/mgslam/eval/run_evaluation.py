@@ -1,6 +1,6 @@
 """Evaluation of a finished run folder against its dataset, under the pinned protocol.
 
-A run folder (:class:`mgslam.pipeline.run_dir.RunDirectory`) holds ``trajectory.txt`` (TUM, every
+A run folder (:class:`mgslam.io.run_dir.RunDirectory`) holds ``trajectory.txt`` (TUM, every
 frame), ``keyframes.txt`` (TUM, the keyframes' final poses) and ``map.ply`` (3DGS Gaussians).
 :func:`evaluate_run` measures:
 
@@ -63,6 +63,7 @@ from mgslam.eval.trajectory import (
 from mgslam.geometry import invert
 from mgslam.io.association import associate_timestamps
 from mgslam.io.ply_gaussians import read_gaussian_ply, sh_dc_to_rgb
+from mgslam.io.run_dir import RunDirectory
 from mgslam.io.trajectory import read_tum_trajectory
 from mgslam.mapping.keyframe_window import resize_depth
 from mgslam.mapping.localize import (
@@ -70,7 +71,6 @@ from mgslam.mapping.localize import (
     LOCALIZE_LAMBDA_DEPTH,
     localize_frame,
 )
-from mgslam.pipeline.run_dir import RunDirectory
 from mgslam.render import GaussianParams, render, resolve_backend
 from mgslam.types import Camera, Frame
 

@@ -19,13 +19,13 @@ from mgslam.config import dump_yaml
 from mgslam.config.slam import SlamConfig
 from mgslam.datasets.base import Sequence
 from mgslam.errors import DatasetError, MgslamError
+from mgslam.io.run_dir import RunDirectory
 from mgslam.mapping import Mapper
 from mgslam.pipeline.checkpoint import Checkpoint
 from mgslam.pipeline.mapping_frames import MappingFrames
 from mgslam.pipeline.mapping_worker import MappingWorker
 from mgslam.pipeline.messages import NewKeyframe, PosesUpdated
 from mgslam.pipeline.progress import RunProgress
-from mgslam.pipeline.run_dir import RunDirectory
 from mgslam.tracking import STATE_LOST, Tracker, TrackResult
 from mgslam.types import Frame
 from mgslam.utils.atomic import atomic_write_text

@@ -21,8 +21,8 @@ from tests.unit.datasets.writers import write_lists, write_rgb
 from mgslam.geometry import exp_se3
 from mgslam.io.images import write_depth_png
 from mgslam.io.ply_gaussians import GaussianArrays, rgb_to_sh_dc, write_gaussian_ply
+from mgslam.io.run_dir import RunDirectory
 from mgslam.io.trajectory import write_tum_trajectory
-from mgslam.pipeline.run_dir import RunDirectory
 from mgslam.render import GaussianParams, render
 from mgslam.types import Camera
 
