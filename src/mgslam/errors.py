@@ -26,3 +26,7 @@ class TrackingError(MgslamError):
 
 class EvaluationError(MgslamError):
     """Inputs to an evaluation do not fit together (no associated timestamps, wrong shapes)."""
+
+
+class OutputError(MgslamError):
+    """An output cannot be written: a file where a folder should be, a read-only or full disk."""

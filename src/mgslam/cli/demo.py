@@ -82,7 +82,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    ctx = DemoContext(args=args, out=args.out)
+    from mgslam.io.output_folder import check_output_folder
+
+    ctx = DemoContext(args=args, out=check_output_folder(args.out))
     for number, (title, step) in enumerate(STEPS, 1):
         print(f"[{number}/{len(STEPS)}] {title}")
         step(ctx)

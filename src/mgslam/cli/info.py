@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mgslam.cli.run import add_strict_argument
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -19,6 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--depth-scale", type=float, metavar="S", help="depth units per metre, overriding the format's value"
     )
     parser.add_argument("--sample", type=int, default=8, metavar="N", help="frames read for the depth range")
+    add_strict_argument(parser)
     parser.set_defaults(handler=run)
 
 
@@ -26,6 +29,6 @@ def run(args: argparse.Namespace) -> int:
     from mgslam.datasets import open_sequence
     from mgslam.datasets.summary import summarize
 
-    sequence = open_sequence(args.path, depth_scale=args.depth_scale)
+    sequence = open_sequence(args.path, depth_scale=args.depth_scale, strict=args.strict)
     print(summarize(sequence, sample_frames=max(1, args.sample)).format())
     return 0

@@ -7,6 +7,7 @@ import dataclasses
 import logging
 from pathlib import Path
 
+from mgslam.cli.options import check_at_least, check_seed
 from mgslam.config import load_yaml
 from mgslam.config.slam import SLAM_PRESETS, SlamConfig, slam_preset
 
@@ -42,6 +43,17 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
     parser.add_argument("--no-eval", action="store_true", help="skip evaluation and report.html")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_strict_argument(parser)
+
+
+def add_strict_argument(parser: argparse.ArgumentParser) -> None:
+    """``--strict``: refuse a sequence whose frames are out of timestamp order or repeat a timestamp."""
+    parser.add_argument(
+        "--strict",
+        action="store_true",
+        help="refuse frames listed out of timestamp order or with repeated timestamps "
+        "(default: sort them and drop the repeats, with a warning)",
+    )
 
 
 def resolve_config(args: argparse.Namespace) -> SlamConfig:
@@ -53,28 +65,38 @@ def resolve_config(args: argparse.Namespace) -> SlamConfig:
     if args.no_map:
         changes["mapping_enabled"] = False
     if args.max_frames is not None:
-        changes["max_frames"] = args.max_frames
+        changes["max_frames"] = check_at_least(args.max_frames, "--max-frames", 0)
     if args.seed is not None:
-        changes["seed"] = args.seed
+        changes["seed"] = check_seed(args.seed)
     return dataclasses.replace(config, **changes) if changes else config
 
 
 def run(args: argparse.Namespace) -> int:
     from mgslam.datasets import open_sequence
+    from mgslam.io.output_folder import check_output_folder, write_failure
     from mgslam.io.run_dir import RunDirectory
     from mgslam.pipeline.system import SlamSystem
 
     config = resolve_config(args)
-    sequence = open_sequence(args.data, depth_scale=args.depth_scale)
-    run_dir = RunDirectory(args.out or Path("runs") / sequence.name)
-    with _RunLog(run_dir.log):
-        logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))
-        summary = SlamSystem(sequence, config, run_dir).run(
-            resume=args.resume, show_progress=not args.no_progress
-        )
-        print(summary.line())
-        if not args.no_eval:
-            evaluate_and_report(run_dir.root, sequence, config)
+    sequence = open_sequence(args.data, depth_scale=args.depth_scale, strict=args.strict)
+    run_dir = RunDirectory(check_output_folder(args.out or Path("runs") / sequence.name))
+    try:
+        with _RunLog(run_dir.log):
+            logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))
+            summary = SlamSystem(sequence, config, run_dir).run(
+                resume=args.resume, show_progress=not args.no_progress
+            )
+            print(summary.line())
+            if not args.no_eval:
+                evaluate_and_report(run_dir.root, sequence, config)
+    except OSError as exc:
+        outputs = [run_dir.config, run_dir.trajectory, run_dir.keyframes, run_dir.metrics]
+        outputs += [run_dir.map_ply] if config.mapping_enabled else []
+        outputs += [] if args.no_eval else [run_dir.report]
+        error = write_failure(exc, run_dir.root, outputs, "make room, then continue with --resume")
+        if error is None:
+            raise
+        raise error from exc
     print(f"outputs in {run_dir.root}")
     return 0
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mgslam.cli.options import check_at_least
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -90,7 +92,10 @@ def synthesize_with_progress(config, out_dir: Path):
 
 
 def run(args: argparse.Namespace) -> int:
-    summary = synthesize_with_progress(config_from_args(args, args.preset, args.seed), args.out)
+    from mgslam.io.output_folder import check_output_folder
+
+    config = config_from_args(args, args.preset, check_at_least(args.seed, "--seed", 0))
+    summary = synthesize_with_progress(config, check_output_folder(args.out))
     print(f"wrote {args.out}")
     print("\n".join(summary.lines()))
     return 0

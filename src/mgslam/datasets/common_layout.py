@@ -27,6 +27,7 @@ from mgslam.datasets.file_sequence import (
 from mgslam.datasets.lists import read_timestamped_list
 from mgslam.datasets.tum import tum_frame_files, tum_ground_truth
 from mgslam.errors import DatasetError
+from mgslam.io.input_file import read_text_file
 from mgslam.io.association import associate_timestamps
 from mgslam.types import Camera
 
@@ -70,10 +71,9 @@ class CommonLayoutSequence(FileSequence):
         if not source.is_file():
             return None
         try:
-            rotation = np.asarray(
-                json.loads(source.read_text(encoding="utf-8"))["world_from_manhattan"], float
-            )
-        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+            text = read_text_file(source, "Manhattan frame file", strict_utf8=True)
+            rotation = np.asarray(json.loads(text)["world_from_manhattan"], float)
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError, RecursionError) as exc:
             raise DatasetError(f'{source}: expected {{"world_from_manhattan": 3x3 rows}} ({exc})') from exc
         if rotation.shape != (3, 3) or not np.all(np.isfinite(rotation)):
             raise DatasetError(f"{source}: world_from_manhattan must be 3x3 finite numbers")
@@ -110,6 +110,7 @@ def open_common(
     depth_scale: float | None = None,
     camera: Camera | None = None,
     undistort: bool = True,
+    strict: bool = False,
 ) -> CommonLayoutSequence:
     """Opens a common-layout folder (see the module docstring).
 
@@ -117,6 +118,8 @@ def open_common(
         depth_scale: depth units per metre, overriding the calibration file's ``depth_scale``.
         camera: intrinsics (and distortion) overriding the calibration file.
         undistort: undistort frames when the camera has distortion coefficients.
+        strict: refuse frames listed out of timestamp order or with repeated timestamps instead
+            of sorting them (see :class:`FileSequence`).
     """
     path = require_folder(path, "sequence")
     source = calibration_file(path)
@@ -130,7 +133,7 @@ def open_common(
     gt, frame_poses = tum_ground_truth(path, np.array([f.timestamp_s for f in files]))
     return CommonLayoutSequence(
         path,
-        overrides={"depth_scale": depth_scale, "camera": camera, "undistort": undistort},
+        overrides={"depth_scale": depth_scale, "camera": camera, "undistort": undistort, "strict": strict},
         format_name="common",
         files=files,
         camera=camera or file_camera,
@@ -140,4 +143,5 @@ def open_common(
         frame_poses=frame_poses,
         ground_truth=gt,
         undistort=undistort,
+        strict=strict,
     )

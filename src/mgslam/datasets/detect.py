@@ -27,8 +27,13 @@ FORMATS: dict[str, tuple[Callable[..., FileSequence], str]] = {
 }
 
 
+def _present(path: Path) -> bool:
+    """``path`` exists or is a symlink (a looping one is then reported when it is read)."""
+    return path.exists() or path.is_symlink()
+
+
 def _matches(name: str, path: Path) -> bool:
-    has = lambda *names: all((path / n).exists() for n in names)  # noqa: E731
+    has = lambda *names: all(_present(path / n) for n in names)  # noqa: E731
     if name == "common":
         return has("rgb.txt", "depth.txt") and any(has(c) for c in CALIBRATION_FILES)
     if name == "icl-nuim":
@@ -52,6 +57,12 @@ def detect_format(path: str | Path) -> str:
     for name in FORMATS:
         if _matches(name, path):
             return name
+    for present, absent in (("rgb.txt", "depth.txt"), ("depth.txt", "rgb.txt")):
+        if _present(path / present) and not _present(path / absent):
+            raise DatasetError(
+                f"{path / absent}: not found; a folder with {present} (TUM RGB-D or common layout) also "
+                f"needs {absent}"
+            )
     looked_for = "; ".join(description for _, description in FORMATS.values())
     raise DatasetError(f"{path}: unknown dataset layout; looked for {looked_for}")
 
@@ -63,6 +74,7 @@ def open_sequence(
     camera: Camera | None = None,
     undistort: bool = True,
     format: str | None = None,
+    strict: bool = False,
 ) -> FileSequence:
     """Opens the RGB-D sequence in ``path``, detecting its layout.
 
@@ -73,6 +85,8 @@ def open_sequence(
         undistort: undistort frames (colour bilinear, depth and labels nearest) when the camera has
             distortion coefficients; the sequence's ``camera`` is then the undistorted pinhole.
         format: a key of :data:`FORMATS` to skip detection.
+        strict: refuse frames listed out of timestamp order or with repeated timestamps (by default
+            they are sorted and the repeats dropped, with a warning that counts them).
 
     Raises:
         DatasetError: the folder is missing, of unknown layout, or fails the loader's checks.
@@ -82,4 +96,4 @@ def open_sequence(
     elif format not in FORMATS:
         raise DatasetError(f"{path}: unknown dataset format {format!r}; known: {', '.join(FORMATS)}")
     loader, _ = FORMATS[format]
-    return loader(path, depth_scale=depth_scale, camera=camera, undistort=undistort)
+    return loader(path, depth_scale=depth_scale, camera=camera, undistort=undistort, strict=strict)

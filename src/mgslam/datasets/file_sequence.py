@@ -19,6 +19,7 @@ import numpy as np
 
 from mgslam.datasets.base import Sequence
 from mgslam.datasets.calibration import check_camera_fits
+from mgslam.datasets.frame_order import timestamp_order
 from mgslam.datasets.imagefiles import read_checked_depth, read_checked_labels, read_checked_rgb
 from mgslam.datasets.undistort import Undistorter
 from mgslam.errors import ConfigError, DatasetError
@@ -87,6 +88,10 @@ def resolve_depth_scale(override: float | None, default: float) -> float:
 class FileSequence(Sequence):
     """Frames read lazily from image files.
 
+    Frames are delivered in increasing timestamp order (see
+    :func:`~mgslam.datasets.frame_order.timestamp_order`; ``strict`` refuses a list out of order or
+    with repeated timestamps instead of sorting it).
+
     Attributes (beyond :class:`Sequence`):
         raw_camera: the calibration of the stored images (with distortion, if any).
         camera_source: where the intrinsics came from ("intrinsics.json", "the camera override", ...).
@@ -109,11 +114,17 @@ class FileSequence(Sequence):
         ground_truth: tuple[np.ndarray, np.ndarray] | None = None,
         undistort: bool = True,
         resize_rgb_to_depth: bool = False,
+        strict: bool = False,
     ) -> None:
         if not files:
             raise DatasetError(f"{path}: the sequence has no frames")
         if frame_poses is not None and len(frame_poses) != len(files):
             raise DatasetError(f"{path}: {len(frame_poses)} ground-truth poses for {len(files)} frames")
+        order = timestamp_order(
+            [f.timestamp_s for f in files], f"{path} ({timestamp_source})", strict=strict
+        )
+        files = [files[i] for i in order]
+        frame_poses = None if frame_poses is None else [frame_poses[i] for i in order]
         self._undistorter = Undistorter(camera) if undistort and camera.distortion is not None else None
         super().__init__(path, self._undistorter.camera if self._undistorter else camera, depth_scale)
         self.format_name = format_name

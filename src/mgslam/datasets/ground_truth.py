@@ -8,6 +8,12 @@ from scipy.spatial.transform import Rotation, Slerp
 from mgslam.io.association import DEFAULT_MAX_DT_S
 
 
+def sorted_by_time(timestamps_s: np.ndarray, world_from_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A trajectory (N timestamps, N×4×4) in increasing time order (stable), as :func:`poses_at` needs."""
+    order = np.argsort(timestamps_s, kind="stable")
+    return timestamps_s[order], world_from_cam[order]
+
+
 def poses_at(
     gt_timestamps_s: np.ndarray,
     gt_world_from_cam: np.ndarray,

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mgslam.datasets.file_sequence import FileSequence, FrameFiles, require_folder, resolve_depth_scale
-from mgslam.datasets.ground_truth import poses_at
+from mgslam.datasets.ground_truth import poses_at, sorted_by_time
 from mgslam.datasets.tum import tum_frame_files
 from mgslam.errors import DatasetError
 from mgslam.io.trajectory import read_tum_trajectory
@@ -50,6 +50,7 @@ def open_icl_nuim(
     depth_scale: float | None = None,
     camera: Camera | None = None,
     undistort: bool = True,
+    strict: bool = False,
 ) -> FileSequence:
     """Opens an ICL-NUIM TUM-compatible folder (``associations.txt``, ``rgb/``, ``depth/``).
 
@@ -57,6 +58,8 @@ def open_icl_nuim(
         depth_scale: depth units per metre (default 5000).
         camera: OpenCV-convention intrinsics (fy > 0) overriding the ICL-NUIM camera.
         undistort: undistort frames when the camera has distortion coefficients.
+        strict: refuse frames listed out of timestamp order or with repeated timestamps instead
+            of sorting them (see :class:`FileSequence`).
     """
     path = require_folder(path, "ICL-NUIM")
     if not (path / "associations.txt").is_file():
@@ -67,7 +70,7 @@ def open_icl_nuim(
     ground_truth = frame_poses = None
     if gt_file is not None:
         numbers, poses_icl = read_tum_trajectory(gt_file)
-        stamps, poses = numbers / ICL_RATE_HZ, icl_to_opencv(poses_icl)
+        stamps, poses = sorted_by_time(numbers / ICL_RATE_HZ, icl_to_opencv(poses_icl))
         ground_truth = (stamps, poses)
         frame_poses = poses_at(
             stamps, poses, np.array([f.timestamp_s for f in files]), max_dt_s=0.1 / ICL_RATE_HZ
@@ -83,4 +86,5 @@ def open_icl_nuim(
         frame_poses=frame_poses,
         ground_truth=ground_truth,
         undistort=undistort,
+        strict=strict,
     )

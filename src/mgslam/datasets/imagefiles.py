@@ -18,6 +18,7 @@ import numpy as np
 
 from mgslam.errors import DatasetError
 from mgslam.io.images import read_depth, read_rgb
+from mgslam.io.input_file import read_input_bytes
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _JPEG_START = b"\xff\xd8"
@@ -32,12 +33,7 @@ def check_image_file(path: Path) -> None:
     Other formats are left to the decoder.
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: image file not found") from None
-    except OSError as exc:
-        raise DatasetError(f"{path}: cannot read the image file ({exc.strerror})") from exc
+    data = read_input_bytes(path, "image file")
     if not data:
         raise DatasetError(f"{path}: image file is empty (0 bytes)")
     if data.startswith(_PNG_SIGNATURE):

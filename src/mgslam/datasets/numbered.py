@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from mgslam.errors import DatasetError
+from mgslam.io.input_file import read_text_file
 
 #: Frame rate assumed for formats without timestamps (frame N at N / rate seconds).
 NOMINAL_RATE_HZ = 30.0
@@ -43,7 +44,7 @@ def paired_numbers(
 def read_matrix_rows(path: Path) -> np.ndarray:
     """``traj.txt``-style file: K lines of 16 numbers → K×4×4 float64 (NaN/inf rejected)."""
     rows = []
-    for line_no, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+    for line_no, line in enumerate(read_text_file(path, "trajectory file").splitlines(), 1):
         if not line.strip() or line.lstrip().startswith("#"):
             continue
         try:

@@ -9,15 +9,15 @@ Replica has no timestamps: frame N is at N / 30 s.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-from mgslam.datasets.calibration import camera_from_mapping
+from mgslam.datasets.calibration import camera_from_mapping, parse_calibration_text
 from mgslam.datasets.file_sequence import FileSequence, FrameFiles, require_folder, resolve_depth_scale
 from mgslam.datasets.numbered import NOMINAL_RATE_HZ, numbered_files, paired_numbers, read_matrix_rows
 from mgslam.errors import DatasetError
+from mgslam.io.input_file import read_text_file
 from mgslam.types import Camera
 
 REPLICA_DEPTH_SCALE = 6553.5
@@ -27,22 +27,14 @@ REPLICA_CAMERA = Camera(600.0, 600.0, 599.5, 339.5, 1200, 680, None)
 def _replica_camera(path: Path) -> tuple[Camera, float | None, str]:
     for source in (path / "cam_params.json", path.parent / "cam_params.json"):
         if source.is_file():
-            try:
-                params = json.loads(source.read_text(encoding="utf-8"))["camera"]
-                values = {
-                    "fx": params["fx"],
-                    "fy": params["fy"],
-                    "cx": params["cx"],
-                    "cy": params["cy"],
-                    "width": params["w"],
-                    "height": params["h"],
-                    "depth_scale": params.get("scale"),
-                }
-            except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            document = parse_calibration_text(read_text_file(source, "camera file", strict_utf8=True), source)
+            params = document.get("camera") if isinstance(document, dict) else None
+            if not isinstance(params, dict) or not {"w", "h"} <= params.keys():
                 raise DatasetError(
-                    f'{source}: expected {{"camera": {{"w", "h", "fx", "fy", "cx", "cy", "scale"}}}} '
-                    f"({exc!r})"
-                ) from exc
+                    f'{source}: expected {{"camera": {{"w", "h", "fx", "fy", "cx", "cy", "scale"}}}}'
+                )
+            values = {k: params[k] for k in ("fx", "fy", "cx", "cy") if k in params}
+            values |= {"width": params["w"], "height": params["h"], "depth_scale": params.get("scale")}
             camera, depth_scale = camera_from_mapping(values, source)
             return camera, depth_scale, str(source)
     return REPLICA_CAMERA, None, "the NICE-SLAM Replica camera (no cam_params.json)"
@@ -54,6 +46,7 @@ def open_replica(
     depth_scale: float | None = None,
     camera: Camera | None = None,
     undistort: bool = True,
+    strict: bool = False,
 ) -> FileSequence:
     """Opens a Replica scene folder (the one holding ``results/`` and ``traj.txt``).
 
@@ -61,6 +54,8 @@ def open_replica(
         depth_scale: depth units per metre, overriding ``cam_params.json`` / 6553.5.
         camera: intrinsics overriding ``cam_params.json`` / the NICE-SLAM camera.
         undistort: undistort frames when the camera has distortion coefficients.
+        strict: refuse frames listed out of timestamp order or with repeated timestamps instead
+            of sorting them (see :class:`FileSequence`).
     """
     path = require_folder(path, "Replica scene")
     results = require_folder(path / "results", "Replica results")
@@ -90,4 +85,5 @@ def open_replica(
         frame_poses=frame_poses,
         ground_truth=(np.array([f.timestamp_s for f in files]), np.stack(frame_poses)),
         undistort=undistort,
+        strict=strict,
     )

@@ -26,6 +26,7 @@ from mgslam.datasets.file_sequence import (
 from mgslam.datasets.imagefiles import read_checked_depth, read_checked_rgb
 from mgslam.datasets.numbered import NOMINAL_RATE_HZ, numbered_files, paired_numbers
 from mgslam.errors import DatasetError
+from mgslam.io.input_file import read_text_file
 from mgslam.types import Camera
 
 SCANNET_DEPTH_SCALE = 1000.0
@@ -34,7 +35,7 @@ SCANNET_DEPTH_SCALE = 1000.0
 def read_matrix_file(path: Path) -> np.ndarray:
     """A 4×4 matrix written as 16 whitespace-separated numbers (non-finite values are kept)."""
     try:
-        values = [float(v) for v in path.read_text(encoding="utf-8", errors="replace").split()]
+        values = [float(v) for v in read_text_file(path, "matrix file").split()]
     except ValueError as exc:
         raise DatasetError(f"{path}: not a number ({exc})") from exc
     if len(values) != 16:
@@ -72,6 +73,7 @@ def open_scannet(
     depth_scale: float | None = None,
     camera: Camera | None = None,
     undistort: bool = True,
+    strict: bool = False,
 ) -> FileSequence:
     """Opens an exported ScanNet scene folder (the one holding ``color/`` and ``depth/``).
 
@@ -79,6 +81,8 @@ def open_scannet(
         depth_scale: depth units per metre (default 1000).
         camera: intrinsics of the depth-sized frames, overriding ``intrinsic/``.
         undistort: undistort frames when the camera has distortion coefficients.
+        strict: refuse frames listed out of timestamp order or with repeated timestamps instead
+            of sorting them (see :class:`FileSequence`).
     """
     path = require_folder(path, "ScanNet scene")
     colour_dir = require_folder(path / "color", "ScanNet colour")
@@ -121,5 +125,6 @@ def open_scannet(
         frame_poses=frame_poses,
         ground_truth=ground_truth,
         undistort=undistort,
+        strict=strict,
         resize_rgb_to_depth=True,
     )

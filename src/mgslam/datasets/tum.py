@@ -23,7 +23,7 @@ from mgslam.datasets.file_sequence import (
     require_folder,
     resolve_depth_scale,
 )
-from mgslam.datasets.ground_truth import poses_at
+from mgslam.datasets.ground_truth import poses_at, sorted_by_time
 from mgslam.datasets.lists import read_timestamped_list
 from mgslam.errors import DatasetError
 from mgslam.io.association import DEFAULT_MAX_DT_S, associate_timestamps
@@ -61,7 +61,7 @@ def tum_frame_files(path: Path, max_dt_s: float = DEFAULT_MAX_DT_S) -> tuple[lis
     """
     associations = path / "associations.txt"
     if associations.is_file():
-        records = read_timestamped_list(associations, min_columns=4)
+        records = read_timestamped_list(associations, min_columns=4, timestamp_columns=(2,))
         depth_first = _is_depth_path(records[0][1][0])
         files = []
         for stamp, (first_file, second_stamp, second_file, *_) in records:
@@ -110,11 +110,9 @@ def tum_ground_truth(
 ) -> tuple[tuple[np.ndarray, np.ndarray] | None, list[np.ndarray | None] | None]:
     """``groundtruth.txt`` (when present) and its poses at the frame timestamps."""
     gt_file = path / "groundtruth.txt"
-    if not gt_file.is_file():
+    if not (gt_file.exists() or gt_file.is_symlink()):
         return None, None
-    stamps, poses = read_tum_trajectory(gt_file)
-    order = np.argsort(stamps, kind="stable")
-    stamps, poses = stamps[order], poses[order]
+    stamps, poses = sorted_by_time(*read_tum_trajectory(gt_file))
     return (stamps, poses), poses_at(stamps, poses, frame_timestamps_s)
 
 
@@ -124,6 +122,7 @@ def open_tum(
     depth_scale: float | None = None,
     camera: Camera | None = None,
     undistort: bool = True,
+    strict: bool = False,
 ) -> FileSequence:
     """Opens a TUM RGB-D folder.
 
@@ -131,6 +130,8 @@ def open_tum(
         depth_scale: depth units per metre (default 5000).
         camera: intrinsics (and distortion) overriding the TUM default.
         undistort: undistort frames when the camera has distortion coefficients.
+        strict: refuse frames listed out of timestamp order or with repeated timestamps instead
+            of sorting them (see :class:`FileSequence`).
     """
     path = require_folder(path, "TUM RGB-D")
     files, listing = tum_frame_files(path)
@@ -150,4 +151,5 @@ def open_tum(
         frame_poses=frame_poses,
         ground_truth=gt,
         undistort=undistort,
+        strict=strict,
     )

@@ -14,12 +14,14 @@ as ``f_rest_*`` ignored), so maps from other 3DGS tools load too.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from mgslam.errors import DatasetError
+from mgslam.io.input_file import read_input_bytes
 from mgslam.utils.atomic import atomic_write
 
 #: The SH degree-0 basis constant 1 / (2 sqrt(pi)).
@@ -127,35 +129,48 @@ def write_gaussian_ply(path: str | Path, arrays: GaussianArrays, *, extras: bool
         handle.write(table.tobytes())
 
 
+_END_HEADER = re.compile(rb"(?:^|\n)end_header[ \t]*\r?(?:\n|$)")
+
+
+def parse_ply_count(path: Path, line: str, text: str) -> int:
+    """The count of a PLY ``element NAME COUNT`` line; a :class:`DatasetError` unless it is >= 0."""
+    if not re.fullmatch(r"[0-9]+", text):
+        raise DatasetError(f"{path}: element count must be a whole number >= 0 in '{line.strip()[:60]}'")
+    return int(text)
+
+
 def _parse_header(path: Path, raw: bytes) -> tuple[str, int, list[tuple[str, str]], int]:
     """``(format, n_vertices, [(name, numpy type)] of the vertex element, data offset)``."""
-    end = raw.find(b"end_header")
-    if not raw.startswith(b"ply") or end < 0:
+    end = _END_HEADER.search(raw)
+    if not (raw.startswith(b"ply\n") or raw.startswith(b"ply\r\n")) or end is None:
         raise DatasetError(f"{path}: not a PLY file (missing 'ply' magic or 'end_header')")
-    newline = raw.find(b"\n", end)
-    offset = newline + 1 if newline >= 0 else len(raw)
     fmt, n_vertices, props, element, before_vertex = None, None, [], None, True
-    for line in raw[:end].decode("ascii", errors="replace").splitlines():
+    for line in raw[: end.start()].decode("ascii", errors="replace").splitlines():
         words = line.split()
         if not words or words[0] in ("comment", "obj_info", "ply"):
             continue
         if words[0] == "format" and len(words) >= 2:
             fmt = words[1]
-        elif words[0] == "element" and len(words) == 3:
-            element = words[1]
+        elif words[0] == "element":
+            if len(words) != 3:
+                raise DatasetError(f"{path}: malformed PLY element line '{line.strip()[:60]}'")
+            count = parse_ply_count(path, line, words[2])
+            element = "vertex" if words[1] == "vertex" and n_vertices is None else f"other {words[1]}"
             if element == "vertex":
-                n_vertices = int(words[2])
+                n_vertices = count
             elif n_vertices is None:
                 before_vertex = False
         elif words[0] == "property" and element == "vertex":
             if words[1] == "list" or len(words) != 3 or words[1] not in _PLY_TYPES:
-                raise DatasetError(f"{path}: unsupported vertex property '{line.strip()}'")
+                raise DatasetError(f"{path}: unsupported vertex property '{line.strip()[:60]}'")
+            if any(words[2] == name for name, _ in props):
+                raise DatasetError(f"{path}: vertex property {words[2][:40]!r} is declared twice")
             props.append((words[2], _PLY_TYPES[words[1]]))
     if fmt not in _FORMATS:
         raise DatasetError(f"{path}: unsupported PLY format {fmt!r}")
     if n_vertices is None or not before_vertex:
         raise DatasetError(f"{path}: the PLY file must start with a 'vertex' element")
-    return fmt, n_vertices, props, offset
+    return fmt, n_vertices, props, end.end()
 
 
 def read_gaussian_ply(path: str | Path) -> GaussianArrays:
@@ -165,20 +180,23 @@ def read_gaussian_ply(path: str | Path) -> GaussianArrays:
         DatasetError: the file is missing, is not a PLY, is truncated, or lacks a 3DGS property.
     """
     path = Path(path)
-    if not path.is_file():
-        raise DatasetError(f"{path}: Gaussian PLY file not found")
-    raw = path.read_bytes()
+    raw = read_input_bytes(path, "Gaussian PLY file")
     fmt, n, props, offset = _parse_header(path, raw)
+    missing = [name for name in _REQUIRED if name not in dict(props)]
+    if missing:
+        raise DatasetError(f"{path}: not a 3DGS PLY, missing propert{'y' if len(missing) == 1 else 'ies'} "
+                           f"{', '.join(missing)}")
     endian = _FORMATS[fmt]
     if endian is None:
         lines = raw[offset:].decode("ascii", errors="replace").split("\n")[:n]
         try:
             rows = [[float(v) for v in ln.split()[: len(props)]] for ln in lines]
-            values = np.array(rows, dtype=np.float64)
+            values = np.array(rows, dtype=np.float64).reshape(len(rows), -1) if rows else np.empty((0, 0))
         except ValueError as exc:
             raise DatasetError(f"{path}: malformed ASCII vertex data ({exc})") from exc
-        if values.shape != (n, len(props)):
+        if n and values.shape != (n, len(props)):
             raise DatasetError(f"{path}: expected {n} vertices of {len(props)} values in the ASCII data")
+        values = values if n else np.empty((0, len(props)))
         table = {name: values[:, i] for i, (name, _) in enumerate(props)}
     else:
         dtype = np.dtype([(name, endian + kind) for name, kind in props])
@@ -188,11 +206,6 @@ def read_gaussian_ply(path: str | Path) -> GaussianArrays:
             )
         data = np.frombuffer(raw, dtype=dtype, count=n, offset=offset)
         table = {name: data[name] for name, _ in props}
-
-    missing = [name for name in _REQUIRED if name not in table]
-    if missing:
-        raise DatasetError(f"{path}: not a 3DGS PLY, missing propert{'y' if len(missing) == 1 else 'ies'} "
-                           f"{', '.join(missing)}")
 
     def stack(names: list[str]) -> np.ndarray:
         return np.stack([np.asarray(table[name], dtype=np.float32) for name in names], axis=1).reshape(n, -1)
@@ -208,5 +221,16 @@ def read_gaussian_ply(path: str | Path) -> GaussianArrays:
         opacity_logits=stack(["opacity"])[:, 0].copy(),
         sh_dc=stack([f"f_dc_{i}" for i in range(3)]),
         semantics=stack([f"semantic_{i}" for i in range(n_semantic)]) if n_semantic else None,
-        anchor_kf=np.asarray(table["anchor_kf"], dtype=np.int32).copy() if "anchor_kf" in table else None,
+        anchor_kf=_anchor_ids(path, table["anchor_kf"]) if "anchor_kf" in table else None,
     )
+
+
+def _anchor_ids(path: Path, values: np.ndarray) -> np.ndarray:
+    """``anchor_kf`` as int32; a :class:`DatasetError` when an (ASCII) value is not a keyframe id."""
+    values = np.asarray(values)
+    if values.dtype.kind == "f" and not np.all(np.isfinite(values) & (values == np.round(values))):
+        raise DatasetError(f"{path}: anchor_kf holds values that are not whole keyframe ids")
+    info = np.iinfo(np.int32)
+    if len(values) and (values.min() < info.min or values.max() > info.max):
+        raise DatasetError(f"{path}: anchor_kf holds values outside the int32 range")
+    return values.astype(np.int32)

@@ -8,6 +8,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mgslam.errors import DatasetError
+from mgslam.io.input_file import read_text_file
 from mgslam.utils.atomic import atomic_write_text
 
 
@@ -22,10 +23,8 @@ def read_tum_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             not 8 numbers, a NaN/inf, or a zero quaternion.
     """
     path = Path(path)
-    if not path.is_file():
-        raise DatasetError(f"{path}: trajectory file not found")
     rows = []
-    for line_no, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+    for line_no, line in enumerate(read_text_file(path, "trajectory file").splitlines(), 1):
         text = line.strip()
         if not text or text.startswith("#"):
             continue
@@ -40,8 +39,11 @@ def read_tum_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             raise DatasetError(f"{path}:{line_no}: not a number ({exc})") from exc
         if not np.all(np.isfinite(values)):
             raise DatasetError(f"{path}:{line_no}: contains NaN or infinite values")
-        if np.linalg.norm(values[4:]) < 1e-6:
+        quaternion = np.asarray(values[4:])
+        largest = np.abs(quaternion).max()
+        if largest == 0 or np.linalg.norm(quaternion / largest) * largest < 1e-6:
             raise DatasetError(f"{path}:{line_no}: quaternion is zero")
+        values[4:] = quaternion / largest  # scaled so that normalising cannot overflow
         rows.append(values)
     if not rows:
         raise DatasetError(f"{path}: trajectory file has no poses")

@@ -17,7 +17,8 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kwargs) -> Ite
     """Opens a temporary file next to ``path``; on success renames it to ``path``.
 
     ``mode`` is ``"w"`` (text) or ``"wb"`` (binary). On an exception the temporary file is removed
-    and ``path`` keeps its previous content.
+    and ``path`` keeps its previous content; an ``OSError`` that names no file (a full disk) is
+    re-raised as the same kind of ``OSError`` naming ``path``.
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_write mode must be 'w' or 'wb', got {mode!r}")
@@ -30,9 +31,12 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kwargs) -> Ite
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp_name, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp_name)
+        if isinstance(exc, OSError) and exc.filename is None and exc.errno is not None:
+            # a failed write (ENOSPC, EDQUOT, EIO) names no file: name the output it was for
+            raise OSError(exc.errno, exc.strerror, str(target)) from exc
         raise
 
 

@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from mgslam.errors import DatasetError
+from mgslam.io.input_file import read_input_bytes
+from mgslam.io.ply_gaussians import parse_ply_count
 from mgslam.types import SEMANTIC_CLASSES
 from mgslam.utils.atomic import atomic_write_bytes
 
@@ -75,9 +77,7 @@ def read_labelled_mesh_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, np
         DatasetError: naming the file when it is missing, truncated or has another layout.
     """
     path = Path(path)
-    if not path.is_file():
-        raise DatasetError(f"{path}: mesh file not found")
-    data = path.read_bytes()
+    data = read_input_bytes(path, "mesh file")
     end = data.find(b"end_header\n")
     if not data.startswith(b"ply\n") or end < 0:
         raise DatasetError(f"{path}: not a PLY file (no 'ply' magic or 'end_header')")
@@ -88,7 +88,7 @@ def read_labelled_mesh_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, np
     for line in lines:
         parts = line.split()
         if parts[:1] == ["element"] and len(parts) == 3:
-            counts[parts[1]] = int(parts[2])
+            counts[parts[1]] = parse_ply_count(path, line, parts[2])
     face_props = [line for line in lines if line.startswith("property")][3:]
     if (
         "format binary_little_endian 1.0" not in lines
