@@ -20,7 +20,7 @@ def check_seed(seed: int, option: str = "--seed") -> int:
 
 
 def check_at_least(value: int | None, option: str, minimum: int) -> int | None:
-    """``value`` (``None`` passes) when it is >= ``minimum``, else a :class:`ConfigError` naming ``option``."""
+    """``value`` (``None`` passes) if it is >= ``minimum``, else a :class:`ConfigError` naming ``option``."""
     if value is not None and value < minimum:
         raise ConfigError(f"{option}: must be >= {minimum}, got {value}")
     return value

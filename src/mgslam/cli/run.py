@@ -90,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
             if not args.no_eval:
                 evaluate_and_report(run_dir.root, sequence, config)
     except OSError as exc:
-        outputs = [run_dir.config, run_dir.trajectory, run_dir.keyframes, run_dir.metrics]
+        outputs = [run_dir.config, run_dir.trajectory, run_dir.tracking_states, run_dir.keyframes]
+        outputs += [run_dir.metrics]
         outputs += [run_dir.map_ply] if config.mapping_enabled else []
         outputs += [] if args.no_eval else [run_dir.report]
         error = write_failure(exc, run_dir.root, outputs, "make room, then continue with --resume")

@@ -115,6 +115,9 @@ def camera_from_mapping(values: dict, source: Path) -> tuple[Camera, float | Non
     return Camera(fx, fy, cx, cy, width, height, distortion or None), depth_scale
 
 
+_YAML_TAG = "tag:yaml.org,2002:"
+
+
 class _CalibrationLoader(yaml.SafeLoader):
     """Safe YAML whose value errors (``!!float 481,2``, ``!!timestamp x``) carry their line."""
 
@@ -122,9 +125,10 @@ class _CalibrationLoader(yaml.SafeLoader):
         try:
             return super().construct_object(node, deep)
         except (ValueError, TypeError, AttributeError, OverflowError):
+            tag = node.tag.replace(_YAML_TAG, "!!")
             value = f" {node.value[:40]!r}" if isinstance(node.value, str) else ""
             raise yaml.constructor.ConstructorError(
-                None, None, f"cannot read the {node.tag} value{value}", node.start_mark
+                None, None, f"cannot read the {tag} value{value}", node.start_mark
             ) from None
 
 
@@ -143,7 +147,7 @@ def parse_calibration_text(text: str, path: Path) -> object:
     try:
         if path.suffix == ".json":
             return json.loads(text)
-        return yaml.load(text, Loader=_CalibrationLoader)  # noqa: S506 - a SafeLoader subclass
+        return yaml.load(text, Loader=_CalibrationLoader)
     except json.JSONDecodeError as exc:
         raise DatasetError(
             f"{path}: JSON syntax error at line {exc.lineno}, column {exc.colno}: {exc.msg}"

@@ -27,8 +27,8 @@ from mgslam.datasets.file_sequence import (
 from mgslam.datasets.lists import read_timestamped_list
 from mgslam.datasets.tum import tum_frame_files, tum_ground_truth
 from mgslam.errors import DatasetError
-from mgslam.io.input_file import read_text_file
 from mgslam.io.association import associate_timestamps
+from mgslam.io.input_file import read_text_file
 from mgslam.types import Camera
 
 CALIBRATION_FILES = ("intrinsics.json", "camera.yaml")

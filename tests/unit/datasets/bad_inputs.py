@@ -56,7 +56,7 @@ def camera_yaml_not_utf8(root):
 
 
 def yaml_float_tag_with_comma(root):
-    return _camera_yaml(root, "fx: !!float 481,2"), "cannot read the tag:yaml.org,2002:float value '481,2'"
+    return _camera_yaml(root, "fx: !!float 481,2"), "line 8, column 5: cannot read the !!float value '481,2'"
 
 
 def yaml_timestamp_tag(root):
@@ -64,7 +64,7 @@ def yaml_timestamp_tag(root):
 
 
 def yaml_bad_timestamp_tag(root):
-    return _camera_yaml(root, "fy: !!timestamp soon"), "cannot read the tag:yaml.org,2002:timestamp value"
+    return _camera_yaml(root, "fy: !!timestamp soon"), "cannot read the !!timestamp value 'soon'"
 
 
 def yaml_syntax_error(root):
