@@ -61,9 +61,16 @@ def test_run_refuses_out_of_range_options(tmp_path, capsys, option, value, probl
     assert _one_error_line(capsys, "run").endswith(problem)
 
 
-def test_synth_refuses_a_negative_seed(tmp_path, capsys):
-    assert main(["synth", "--out", str(tmp_path / "s"), "--seed", "-1"]) == 2
-    assert _one_error_line(capsys, "synth").endswith("--seed: must be >= 0, got -1")
+@pytest.mark.parametrize(
+    ("options", "problem"),
+    [
+        (["--seed", "-1"], "--seed: must be >= 0, got -1"),
+        (["--width", "100000"], "SynthConfig.width/height: must be 16..8192 pixels, got 100000x480"),
+    ],
+)
+def test_synth_refuses_out_of_range_options(tmp_path, capsys, options, problem):
+    assert main(["synth", "--out", str(tmp_path / "s"), *options]) == 2
+    assert _one_error_line(capsys, "synth").endswith(problem)
     assert not (tmp_path / "s").exists()
 
 

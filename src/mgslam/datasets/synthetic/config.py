@@ -6,6 +6,9 @@ from dataclasses import dataclass, field
 
 from mgslam.config import check, doc_field
 
+#: Largest synthetic image side (an 8192² frame already takes gigabytes of ray-casting buffers).
+MAX_SIDE_PX = 8192
+
 
 @dataclass(frozen=True)
 class DepthNoiseConfig:
@@ -65,7 +68,12 @@ class SynthConfig:
     def __post_init__(self) -> None:
         name = type(self).__name__
         check(self.frames is None or self.frames >= 2, name, "frames", "must be >= 2 (or None)")
-        check(self.width >= 16 and self.height >= 16, name, "width/height", "must be >= 16 pixels")
+        check(
+            16 <= self.width <= MAX_SIDE_PX and 16 <= self.height <= MAX_SIDE_PX,
+            name,
+            "width/height",
+            f"must be 16..{MAX_SIDE_PX} pixels, got {self.width}x{self.height}",
+        )
         check(self.focal_px_at_640 > 0, name, "focal_px_at_640", "must be > 0")
         check(self.fps > 0, name, "fps", "must be > 0")
         check(self.blur_sigma_px >= 0, name, "blur_sigma_px", "must be >= 0")
