@@ -75,8 +75,8 @@ def test_a_really_full_disk(small_room, full_disk, capsys):
     assert main(["run", str(small_room), "--no-map", "--out", str(out), "--no-progress"]) == 2
     line = _error_line(capsys)
     match = re.fullmatch(
-        rf"mgslam run: error: (\S+): cannot write \(no space left on the device\); kept in {re.escape(str(out))}: "
-        r"(.+); not written: (.+); make room, then continue with --resume",
+        r"mgslam run: error: (\S+): cannot write \(no space left on the device\); "
+        rf"kept in {re.escape(str(out))}: (.+); not written: (.+); make room, then continue with --resume",
         line,
     )
     assert match, line

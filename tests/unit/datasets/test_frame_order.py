@@ -82,7 +82,7 @@ def test_a_repeated_row_is_dropped(tmp_path, caplog):
     root = write_common(tmp_path / "s", n=4)
     for name in ("rgb.txt", "depth.txt"):
         lines = (root / name).read_text().splitlines()
-        (root / name).write_text("\n".join(lines + [lines[3]]) + "\n")
+        (root / name).write_text("\n".join([*lines, lines[3]]) + "\n")
     with caplog.at_level(logging.WARNING):
         sequence = open_sequence(root)
     assert len(sequence) == 4 and np.all(np.diff(sequence.timestamps) > 0)

@@ -20,19 +20,120 @@ from mgslam.io.trajectory import format_tum_trajectory
 
 #: Tokens that break naive number and list parsing.
 AWKWARD_TOKENS = (
-    "nan", "NaN", "-nan", "inf", "-inf", "Infinity", "1e400", "-1e400", "1e-400", "0x1f", "1_000", "+",
-    "-", ".", "..", "1.2.3", "1,5", "١٢", "²", "0", "-0", "00", "1e", "e5", "9" * 400, "#", "//", "\\",
-    "\x00", "\ufeff", "\u2028", "rgb/0.png", "depth/0.png", "../x", "/", "~", "true", "null", "[]", "{}",
-)  # fmt: skip
+    "nan",
+    "NaN",
+    "-nan",
+    "inf",
+    "-inf",
+    "Infinity",
+    "1e400",
+    "-1e400",
+    "1e-400",
+    "0x1f",
+    "1_000",
+    "+",
+    "-",
+    ".",
+    "..",
+    "1.2.3",
+    "1,5",
+    "١٢",
+    "²",
+    "0",
+    "-0",
+    "00",
+    "1e",
+    "e5",
+    "9" * 400,
+    "#",
+    "//",
+    "\\",
+    "\x00",
+    "\ufeff",
+    "\u2028",
+    "rgb/0.png",
+    "depth/0.png",
+    "../x",
+    "/",
+    "~",
+    "true",
+    "null",
+    "[]",
+    "{}",
+)
 #: YAML tags, explicit and unusual.
-YAML_TAGS = ("!!float", "!!int", "!!str", "!!bool", "!!null", "!!timestamp", "!!binary", "!!set", "!!omap",
-             "!!python/object:os.system", "!!map", "!!seq", "!custom", "&a", "*a", "*nope")  # fmt: skip
-CALIBRATION_KEYS = ("fx", "fy", "cx", "cy", "width", "height", "depth_scale", "distortion", "k1", "k2", "p1",
-                    "p2", "k3", "camera", "w", "h", "scale")  # fmt: skip
-PLY_TYPES = ("float", "float32", "double", "uchar", "int", "int32", "short", "uint", "char", "list", "half",
-             "")  # fmt: skip
-GAUSSIAN_PROPERTIES = ("x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0",
-                       "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3", "semantic_0", "anchor_kf")  # fmt: skip
+YAML_TAGS = (
+    "!!float",
+    "!!int",
+    "!!str",
+    "!!bool",
+    "!!null",
+    "!!timestamp",
+    "!!binary",
+    "!!set",
+    "!!omap",
+    "!!python/object:os.system",
+    "!!map",
+    "!!seq",
+    "!custom",
+    "&a",
+    "*a",
+    "*nope",
+)
+CALIBRATION_KEYS = (
+    "fx",
+    "fy",
+    "cx",
+    "cy",
+    "width",
+    "height",
+    "depth_scale",
+    "distortion",
+    "k1",
+    "k2",
+    "p1",
+    "p2",
+    "k3",
+    "camera",
+    "w",
+    "h",
+    "scale",
+)
+PLY_TYPES = (
+    "float",
+    "float32",
+    "double",
+    "uchar",
+    "int",
+    "int32",
+    "short",
+    "uint",
+    "char",
+    "list",
+    "half",
+    "",
+)
+GAUSSIAN_PROPERTIES = (
+    "x",
+    "y",
+    "z",
+    "nx",
+    "ny",
+    "nz",
+    "f_dc_0",
+    "f_dc_1",
+    "f_dc_2",
+    "opacity",
+    "scale_0",
+    "scale_1",
+    "scale_2",
+    "rot_0",
+    "rot_1",
+    "rot_2",
+    "rot_3",
+    "semantic_0",
+    "anchor_kf",
+)
 
 
 def _numbers() -> st.SearchStrategy[str]:
@@ -94,8 +195,16 @@ ASSOCIATIONS_SEEDS = [
     b"1 depth/1.png 1 rgb/1.png\n2 depth/2.png 2 rgb/2.png\n",
 ]
 MATRIX_SEED = "\n".join(" ".join(f"{v:.6f}" for v in np.eye(4).reshape(-1)) for _ in range(3)).encode()
-CALIBRATION = {"fx": 30.0, "fy": 30.0, "cx": 15.5, "cy": 11.5, "width": 32, "height": 24, "depth_scale": 5000.0,
-               "distortion": [0.1, -0.2, 0.0, 0.0, 0.01]}  # fmt: skip
+CALIBRATION = {
+    "fx": 30.0,
+    "fy": 30.0,
+    "cx": 15.5,
+    "cy": 11.5,
+    "width": 32,
+    "height": 24,
+    "depth_scale": 5000.0,
+    "distortion": [0.1, -0.2, 0.0, 0.0, 0.01],
+}
 
 
 def calibration_values() -> st.SearchStrategy[dict]:
@@ -103,8 +212,11 @@ def calibration_values() -> st.SearchStrategy[dict]:
     scalar = st.one_of(
         st.none(), st.booleans(), st.integers(-(2**70), 2**70), st.floats(allow_nan=True), st.text(max_size=6)
     )
-    value = st.recursive(scalar, lambda inner: st.lists(inner, max_size=15) | st.dictionaries(
-        st.text(max_size=4), inner, max_size=3), max_leaves=20)  # fmt: skip
+    value = st.recursive(
+        scalar,
+        lambda inner: st.lists(inner, max_size=15) | st.dictionaries(st.text(max_size=4), inner, max_size=3),
+        max_leaves=20,
+    )
     changes = st.dictionaries(st.sampled_from(CALIBRATION_KEYS), value, max_size=5)
     dropped = st.sets(st.sampled_from(tuple(CALIBRATION)), max_size=3)
     return st.tuples(changes, dropped).map(
@@ -121,7 +233,7 @@ def json_files() -> st.SearchStrategy[bytes]:
 def _tagged_yaml(draw) -> bytes:
     lines = []
     for key in draw(st.lists(st.sampled_from(CALIBRATION_KEYS), max_size=8)):
-        tag = draw(st.sampled_from(("",) + YAML_TAGS))
+        tag = draw(st.sampled_from(("", *YAML_TAGS)))
         lines.append(f"{key}: {tag} {draw(tokens())}".rstrip())
     return "\n".join(lines).encode("utf-8", errors="surrogatepass")
 
@@ -185,9 +297,10 @@ def gaussian_ply_files() -> st.SearchStrategy[bytes]:
 def mesh_ply_files() -> st.SearchStrategy[bytes]:
     vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
     seed = _written(
-        lambda p: write_labelled_mesh_ply(p, vertices, np.array([[0, 1, 2]]), np.array([3], np.uint8),
-                                          np.array([[1, 2, 3]], np.uint8))
-    )  # fmt: skip
+        lambda p: write_labelled_mesh_ply(
+            p, vertices, np.array([[0, 1, 2]]), np.array([3], np.uint8), np.array([[1, 2, 3]], np.uint8)
+        )
+    )
     return st.one_of(mutated([seed]), _ply_headers())
 
 

@@ -39,8 +39,9 @@ def _check_trajectory(result) -> None:
     assert stamps.shape == (len(poses),) and poses.shape == (len(stamps), 4, 4) and len(stamps) > 0
     assert np.all(np.isfinite(stamps)) and np.all(np.isfinite(poses))
     rotations = poses[:, :3, :3]
-    np.testing.assert_allclose(rotations @ rotations.transpose(0, 2, 1), np.broadcast_to(np.eye(3), rotations.shape),
-                               atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(
+        rotations @ rotations.transpose(0, 2, 1), np.broadcast_to(np.eye(3), rotations.shape), atol=1e-9
+    )
     np.testing.assert_array_equal(poses[:, 3], np.broadcast_to([0.0, 0.0, 0.0, 1.0], (len(poses), 4)))
 
 
@@ -108,19 +109,29 @@ def _associations(path: Path):
 
 
 TARGETS = {
-    "tum_trajectory": Target("groundtruth.txt", read_tum_trajectory, _check_trajectory,
-                             inputs.text_files([inputs.trajectory_seed()])),
+    "tum_trajectory": Target(
+        "groundtruth.txt",
+        read_tum_trajectory,
+        _check_trajectory,
+        inputs.text_files([inputs.trajectory_seed()]),
+    ),
     "list": Target("rgb.txt", read_timestamped_list, _check_list, inputs.text_files([inputs.LIST_SEED])),
-    "associations": Target("associations.txt", _associations, _check_frame_files,
-                           inputs.text_files(inputs.ASSOCIATIONS_SEEDS)),
-    "intrinsics_json": Target("intrinsics.json", read_calibration_file, _check_calibration, inputs.json_files()),
+    "associations": Target(
+        "associations.txt", _associations, _check_frame_files, inputs.text_files(inputs.ASSOCIATIONS_SEEDS)
+    ),
+    "intrinsics_json": Target(
+        "intrinsics.json", read_calibration_file, _check_calibration, inputs.json_files()
+    ),
     "camera_yaml": Target("camera.yaml", read_calibration_file, _check_calibration, inputs.yaml_files()),
-    "replica_traj": Target("traj.txt", read_matrix_rows, _check_matrices, inputs.text_files([inputs.MATRIX_SEED])),
-    "scannet_matrix": Target("pose.txt", read_matrix_file, _check_matrix,
-                             inputs.text_files([inputs.MATRIX_SEED.split(b"\n")[0]])),
+    "replica_traj": Target(
+        "traj.txt", read_matrix_rows, _check_matrices, inputs.text_files([inputs.MATRIX_SEED])
+    ),
+    "scannet_matrix": Target(
+        "pose.txt", read_matrix_file, _check_matrix, inputs.text_files([inputs.MATRIX_SEED.split(b"\n")[0]])
+    ),
     "gaussian_ply": Target("map.ply", read_gaussian_ply, _check_gaussians, inputs.gaussian_ply_files()),
     "mesh_ply": Target("mesh.ply", read_labelled_mesh_ply, _check_mesh, inputs.mesh_ply_files()),
-}  # fmt: skip
+}
 
 
 def _fuzz(target: Target, folder: Path, cases: int, derandomize: bool) -> int:
