@@ -42,21 +42,25 @@ def timestamp_order(timestamps_s: np.ndarray, source: str, *, strict: bool = Fal
     if len(backwards):
         i = int(backwards[0])
         moved = int(np.count_nonzero(order != np.arange(n)))
-        what = (
+        _refuse_or_warn(
             f"{source}: timestamps go backwards at frame {i} ({stamps[i]:.6f} s after "
-            f"{stamps[i - 1]:.6f} s); {moved} of {n} frames are out of order"
+            f"{stamps[i - 1]:.6f} s); {moved} of {n} frames are out of order",
+            "sorted them by timestamp",
+            strict,
         )
-        if strict:
-            raise DatasetError(f"{what} (refused in strict mode)")
-        logger.warning("%s; sorted them by timestamp", what)
     repeats = np.flatnonzero(np.diff(stamps[order]) == 0) + 1
     if len(repeats):
-        what = (
+        _refuse_or_warn(
             f"{source}: {len(repeats)} of {n} frames repeat an earlier frame's timestamp "
-            f"(first: {stamps[order[repeats[0]]]:.6f} s)"
+            f"(first: {stamps[order[repeats[0]]]:.6f} s)",
+            "dropped them, keeping the first listed",
+            strict,
         )
-        if strict:
-            raise DatasetError(f"{what} (refused in strict mode)")
-        logger.warning("%s; dropped them, keeping the first listed", what)
         order = np.delete(order, repeats)
     return order.astype(np.int64)
+
+
+def _refuse_or_warn(problem: str, remedy: str, strict: bool) -> None:
+    if strict:
+        raise DatasetError(f"{problem} (refused in strict mode)")
+    logger.warning("%s; %s", problem, remedy)
