@@ -124,7 +124,9 @@ class _CalibrationLoader(yaml.SafeLoader):
     def construct_object(self, node, deep=False):
         try:
             return super().construct_object(node, deep)
-        except (ValueError, TypeError, AttributeError, OverflowError):
+        except yaml.YAMLError:
+            raise
+        except Exception:  # PyYAML's constructors fail in many ways on bad tagged values (!!bool 0.0)
             tag = node.tag.replace(_YAML_TAG, "!!")
             value = f" {node.value[:40]!r}" if isinstance(node.value, str) else ""
             raise yaml.constructor.ConstructorError(

@@ -161,7 +161,7 @@ def _parse_header(path: Path, raw: bytes) -> tuple[str, int, list[tuple[str, str
             elif n_vertices is None:
                 before_vertex = False
         elif words[0] == "property" and element == "vertex":
-            if words[1] == "list" or len(words) != 3 or words[1] not in _PLY_TYPES:
+            if len(words) != 3 or words[1] not in _PLY_TYPES:
                 raise DatasetError(f"{path}: unsupported vertex property '{line.strip()[:60]}'")
             if any(words[2] == name for name, _ in props):
                 raise DatasetError(f"{path}: vertex property {words[2][:40]!r} is declared twice")

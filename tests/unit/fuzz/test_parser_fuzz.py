@@ -172,3 +172,17 @@ def test_parser_fuzz_short(name, tmp_path):
 def test_parser_fuzz_long(name, tmp_path):
     assert len(TARGETS) * LONG_CASES >= 10_000
     assert _fuzz(TARGETS[name], tmp_path, LONG_CASES, derandomize=False) >= LONG_CASES
+
+
+@pytest.mark.parametrize(
+    ("name", "data"),
+    [
+        ("camera_yaml", b"fx: !!bool 0.0"),  # KeyError inside PyYAML's bool constructor
+        ("gaussian_ply", b"ply\nformat ascii 1.0\nelement vertex 0\nproperty  \nend_header\n"),  # IndexError
+    ],
+)
+def test_inputs_the_long_fuzz_found(name, data, tmp_path):
+    target = TARGETS[name]
+    (tmp_path / target.file_name).write_bytes(data)
+    with pytest.raises(MgslamError):
+        target.parse(tmp_path / target.file_name)
