@@ -60,8 +60,9 @@ def tum_frame_files(path: Path, max_dt_s: float = DEFAULT_MAX_DT_S) -> tuple[lis
     associates ``rgb.txt`` with ``depth.txt`` within ``max_dt_s``. Checks that every file exists.
     """
     associations = path / "associations.txt"
-    if associations.is_file():
+    if associations.exists() or associations.is_symlink():
         records = read_timestamped_list(associations, min_columns=4, timestamp_columns=(2,))
+        _warn_about_far_pairs(associations, records, max_dt_s)
         depth_first = _is_depth_path(records[0][1][0])
         files = []
         for stamp, (first_file, second_stamp, second_file, *_) in records:
@@ -99,6 +100,23 @@ def tum_frame_files(path: Path, max_dt_s: float = DEFAULT_MAX_DT_S) -> tuple[lis
     require_files([f.rgb for f in files], rgb_list)
     require_files([f.depth for f in files], depth_list)
     return files, rgb_list.name
+
+
+def _warn_about_far_pairs(associations: Path, records: list, max_dt_s: float) -> None:
+    """Warns when rows pair colour and depth taken more than ``max_dt_s`` apart (a wrong association)."""
+    gaps = np.abs([stamp - float(columns[1]) for stamp, columns in records])
+    far = np.flatnonzero(gaps > max_dt_s)
+    if len(far):
+        worst = int(far[np.argmax(gaps[far])])
+        logger.warning(
+            "%s: %d of %d rows pair images taken more than %g s apart (largest gap %.3f s, row %d)",
+            associations,
+            len(far),
+            len(records),
+            max_dt_s,
+            gaps[worst],
+            worst + 1,
+        )
 
 
 def _is_depth_path(entry: str) -> bool:

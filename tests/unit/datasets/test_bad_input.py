@@ -1,5 +1,7 @@
 """Each bad data set of bad_inputs.py fails to open with one DatasetError sentence naming the file."""
 
+import logging
+
 import pytest
 from tests.unit.datasets.bad_inputs import BAD_DATASETS
 from tests.unit.datasets.writers import write_common
@@ -19,3 +21,25 @@ def test_bad_dataset_is_one_sentence_naming_the_file(tmp_path, make_bad):
     assert message.startswith(str(bad_file)), message
     assert problem in message, message
     assert "\n" not in message
+
+
+def test_associations_pairing_far_apart_images_are_warned_about(tmp_path, caplog):
+    root = write_common(tmp_path / "seq", n=4)
+    rows = [
+        f"{i / 30:.6f} rgb/{i:06d}.png {j / 30:.6f} depth/{j:06d}.png" for i, j in enumerate([0, 1, 3, 2])
+    ]
+    (root / "associations.txt").write_text("\n".join(rows) + "\n")
+    with caplog.at_level(logging.WARNING):
+        sequence = open_sequence(root)
+    assert len(sequence) == 4
+    assert (
+        "associations.txt: 2 of 4 rows pair images taken more than 0.02 s apart (largest gap 0.033 s"
+        in caplog.text
+    )
+
+
+def test_an_associations_folder_is_not_silently_ignored(tmp_path):
+    root = write_common(tmp_path / "seq", n=2)
+    (root / "associations.txt").mkdir()
+    with pytest.raises(DatasetError, match=r"associations\.txt: expected a list file, found a folder"):
+        open_sequence(root)
