@@ -11,9 +11,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mgslam.cli.run import evaluate_and_report
+from mgslam.cli.run import add_config_arguments, config_from_arguments, evaluate_and_report
 from mgslam.cli.synth import add_synthesis_options, config_from_args, synthesize_with_progress
-from mgslam.config.slam import SLAM_PRESETS, slam_preset
 
 DEMO_PRESET = "room"
 DEMO_SEED = 0
@@ -42,15 +41,17 @@ def _slam(ctx: DemoContext) -> None:
     from mgslam.io.run_dir import RunDirectory
     from mgslam.pipeline.system import SlamSystem
 
-    ctx.results["sequence"] = open_sequence(ctx.data)
+    config = ctx.results["config"] = config_from_arguments(ctx.args)
+    ctx.results["sequence"] = open_sequence(
+        ctx.data, depth_scale=config.dataset.depth_scale, undistort=config.dataset.undistort
+    )
     ctx.results["run_dir"] = RunDirectory(ctx.out / "run")
-    config = slam_preset(ctx.args.preset)
     summary = SlamSystem(ctx.results["sequence"], config, ctx.results["run_dir"]).run()
     print(summary.line())
 
 
 def _evaluate(ctx: DemoContext) -> None:
-    evaluate_and_report(ctx.results["run_dir"].root, ctx.results["sequence"], slam_preset(ctx.args.preset))
+    evaluate_and_report(ctx.results["run_dir"].root, ctx.results["sequence"], ctx.results["config"])
 
 
 #: (title, step) in the order they run.
@@ -74,9 +75,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="demo folder; the data set goes to DIR/data (default: runs/demo)",
     )
-    parser.add_argument(
-        "--preset", choices=SLAM_PRESETS, default="default", help="SLAM preset (default: default)"
-    )
+    add_config_arguments(parser)
     add_synthesis_options(parser)
     parser.set_defaults(handler=run)
 

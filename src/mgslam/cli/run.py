@@ -7,8 +7,7 @@ import dataclasses
 import logging
 from pathlib import Path
 
-from mgslam.config import load_yaml
-from mgslam.config.slam import SLAM_PRESETS, SlamConfig, slam_preset
+from mgslam.config.slam import SLAM_PRESETS, SlamConfig, load_config, slam_preset
 
 logger = logging.getLogger(__name__)
 
@@ -30,10 +29,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         "data", type=Path, help="sequence folder (TUM, Replica, ScanNet, ICL-NUIM, mgslam layout)"
     )
     parser.add_argument("--out", type=Path, help="output folder (default: runs/<data folder name>)")
-    parser.add_argument("--config", type=Path, help="a config.yaml (e.g. a previous run's) to start from")
-    parser.add_argument(
-        "--preset", choices=SLAM_PRESETS, default="default", help="named preset (default: default)"
-    )
+    add_config_arguments(parser)
     parser.add_argument("--mode", choices=("offline", "realtime"), help="override the config's mode")
     parser.add_argument("--no-map", action="store_true", help="tracking only: no Gaussian map")
     parser.add_argument("--max-frames", type=int, help="process only the first N frames")
@@ -44,9 +40,28 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--config`` and ``--preset``, shared by ``mgslam run`` and ``mgslam demo``."""
+    parser.add_argument(
+        "--config",
+        type=Path,
+        help="a config.yaml: a previous run's, or a partial one whose keys change the preset it names",
+    )
+    parser.add_argument(
+        "--preset", choices=SLAM_PRESETS, help="named preset (default: the --config file's, else default)"
+    )
+
+
+def config_from_arguments(args: argparse.Namespace) -> SlamConfig:
+    """The --config file applied onto its preset, or the --preset alone."""
+    if args.config:
+        return load_config(args.config, preset=args.preset)
+    return slam_preset(args.preset or "default")
+
+
 def resolve_config(args: argparse.Namespace) -> SlamConfig:
-    """The preset or --config file, with the command-line overrides applied."""
-    config = load_yaml(SlamConfig, args.config) if args.config else slam_preset(args.preset)
+    """The preset or --config file, with the command-line overrides applied (saved with the run)."""
+    config = config_from_arguments(args)
     changes = {}
     if args.mode:
         changes["mode"] = args.mode
@@ -56,6 +71,8 @@ def resolve_config(args: argparse.Namespace) -> SlamConfig:
         changes["max_frames"] = args.max_frames
     if args.seed is not None:
         changes["seed"] = args.seed
+    if args.depth_scale is not None:
+        changes["dataset"] = dataclasses.replace(config.dataset, depth_scale=args.depth_scale)
     return dataclasses.replace(config, **changes) if changes else config
 
 
@@ -65,7 +82,9 @@ def run(args: argparse.Namespace) -> int:
     from mgslam.pipeline.system import SlamSystem
 
     config = resolve_config(args)
-    sequence = open_sequence(args.data, depth_scale=args.depth_scale)
+    sequence = open_sequence(
+        args.data, depth_scale=config.dataset.depth_scale, undistort=config.dataset.undistort
+    )
     run_dir = RunDirectory(args.out or Path("runs") / sequence.name)
     with _RunLog(run_dir.log):
         logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))

@@ -9,9 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from mgslam.config.base import check, doc_field
-
-_OWNER = "MappingConfig"
+from mgslam.config.base import doc_field, validate_fields
 
 
 @dataclass(frozen=True)
@@ -20,137 +18,110 @@ class MappingConfig:
 
     # --- resolution and schedule -------------------------------------------------------------
     resolution_scale: float = doc_field(
-        1.0, "images are resized by this factor before mapping (0.5 = half width and height)"
+        1.0, "images are resized by this factor before mapping (0.5 = half width and height)", gt=0, le=1
     )
     refine_resolution_scale: float = doc_field(
-        1.0, "resolution factor of the final refinement (1.0 = full size, so full-size renders stay sharp)"
+        1.0, "resolution factor of the final refinement (1.0 = full size, so full-size renders stay sharp)", gt=0, le=1
     )
-    iters_per_keyframe: int = doc_field(150, "optimisation iterations after each keyframe (paper n_map)")
+    iters_per_keyframe: int = doc_field(150, "optimisation iterations after each keyframe (paper n_map)", ge=0)
     refine_iters: int = doc_field(
-        1500, "iterations of the final refinement over all keyframes when refine() gets no count"
+        1500, "iterations of the final refinement over all keyframes when refine() gets no count", ge=0
     )
-    window_recent: int = doc_field(3, "most recent past keyframes in the optimisation window")
-    window_random: int = doc_field(3, "random older keyframes added to the window (against forgetting)")
+    window_recent: int = doc_field(3, "most recent past keyframes in the optimisation window", ge=0)
+    window_random: int = doc_field(3, "random older keyframes added to the window (against forgetting)", ge=0)
     current_fraction: float = doc_field(
-        0.5, "share of a keyframe's iterations that render the new keyframe itself; the rest cycle the window"
+        0.5, "share of a keyframe's iterations that render the new keyframe itself; the rest cycle the window", ge=0, le=1
     )
     # --- insertion ----------------------------------------------------------------------------
     downsample_ratio: int = doc_field(
-        8, "paper r_d: one Gaussian is inserted per r_d uncovered pixels (uniform random subset)"
+        8, "paper r_d: one Gaussian is inserted per r_d uncovered pixels (uniform random subset)", ge=1
     )
     insert_alpha_threshold: float = doc_field(
-        0.5, "a pixel whose rendered alpha is below this is uncovered and receives new Gaussians"
+        0.5, "a pixel whose rendered alpha is below this is uncovered and receives new Gaussians", gt=0, le=1
     )
     insert_depth_margin_rel: float = doc_field(
         0.1,
         "a pixel is also uncovered where the observed depth lies this fraction in front of the "
         "rendered (alpha-normalised) depth",
+        ge=0,
     )
     depth_sigma_rel: float = doc_field(
-        0.01, "depth noise model sigma_D = depth_sigma_rel * D used for the insertion jitter"
+        0.01, "depth noise model sigma_D = depth_sigma_rel * D used for the insertion jitter", ge=0
     )
     depth_jitter: float = doc_field(
-        0.2, "new means are sampled along the ray from N(D, depth_jitter * sigma_D)"
+        0.2, "new means are sampled along the ray from N(D, depth_jitter * sigma_D)", ge=0
     )
     fill_invalid_depth: bool = doc_field(
         True, "uncovered pixels without depth get Gaussians at N(mean D, invalid_depth_jitter * std D)"
     )
-    invalid_depth_jitter: float = doc_field(0.5, "paper: 0.5 sigma around the mean depth for invalid pixels")
-    max_depth_m: float = doc_field(0.0, "observed depth beyond this is treated as invalid (0 = no limit)")
-    init_opacity: float = doc_field(0.9, "opacity of new Gaussians, in (0, 1)")
+    invalid_depth_jitter: float = doc_field(0.5, "paper: 0.5 sigma around the mean depth for invalid pixels", ge=0)
+    max_depth_m: float = doc_field(0.0, "observed depth beyond this is treated as invalid (0 = no limit)", ge=0)
+    init_opacity: float = doc_field(0.9, "opacity of new Gaussians, in (0, 1)", gt=0, lt=1)
     init_scale_factor: float = doc_field(
-        0.5, "initial isotropic scale = factor * sqrt(r_d) * pixel footprint (D / f) of the new Gaussian"
+        0.5, "initial isotropic scale = factor * sqrt(r_d) * pixel footprint (D / f) of the new Gaussian", gt=0
     )
     init_flatness: float = doc_field(
-        0.1, "where depth gives a surface normal, new Gaussians are flat: normal-axis scale = this * in-plane"
+        0.1, "where depth gives a surface normal, new Gaussians are flat: normal-axis scale = this * in-plane", gt=0, le=1
     )
     # --- learning rates (paper table; positions as 3DGS) -------------------------------------------
-    lr_position_init: float = doc_field(1.6e-4, "initial position learning rate, times the scene extent")
-    lr_position_final: float = doc_field(1.6e-6, "final position learning rate, times the scene extent")
-    lr_position_max_steps: int = doc_field(30000, "mapping iterations of the exponential position-lr decay")
-    lr_color: float = doc_field(2.5e-3, "learning rate of the SH degree-0 colour coefficients (paper l_feat)")
-    lr_semantic: float = doc_field(2.5e-3, "learning rate of the 3-channel semantic feature")
-    lr_opacity: float = doc_field(0.05, "learning rate of the opacity logits (paper l_opacity)")
-    lr_scale: float = doc_field(1e-3, "learning rate of the log-scales (paper l_scale)")
-    lr_rotation: float = doc_field(1e-3, "learning rate of the quaternions (paper l_rotat)")
+    lr_position_init: float = doc_field(1.6e-4, "initial position learning rate, times the scene extent", ge=0)
+    lr_position_final: float = doc_field(1.6e-6, "final position learning rate, times the scene extent", ge=0)
+    lr_position_max_steps: int = doc_field(30000, "mapping iterations of the exponential position-lr decay", gt=0)
+    lr_color: float = doc_field(2.5e-3, "learning rate of the SH degree-0 colour coefficients (paper l_feat)", ge=0)
+    lr_semantic: float = doc_field(2.5e-3, "learning rate of the 3-channel semantic feature", ge=0)
+    lr_opacity: float = doc_field(0.05, "learning rate of the opacity logits (paper l_opacity)", ge=0)
+    lr_scale: float = doc_field(1e-3, "learning rate of the log-scales (paper l_scale)", ge=0)
+    lr_rotation: float = doc_field(1e-3, "learning rate of the quaternions (paper l_rotat)", ge=0)
     scene_extent_m: float = doc_field(
-        0.0, "scene extent scaling position lr and densification; 0 = estimated from the first keyframe depth"
+        0.0, "scene extent scaling position lr and densification; 0 = estimated from the first keyframe depth", ge=0
     )
     # --- loss -----------------------------------------------------------------------------------------
-    lambda_depth: float = doc_field(0.1, "paper lambda_D: weight of the L1 depth term (metres)")
+    lambda_depth: float = doc_field(0.1, "paper lambda_D: weight of the L1 depth term (metres)", ge=0)
     depth_loss_alpha_weighted: bool = doc_field(
         True, "compare the blended depth with alpha * observed depth (unbiased; False = the paper's plain L1)"
     )
-    lambda_semantic: float = doc_field(0.1, "paper lambda_S: weight of the L1 semantic term")
-    lambda_line: float = doc_field(0.25, "paper lambda_l: extra weight of pixels on fused line segments")
+    lambda_semantic: float = doc_field(0.1, "paper lambda_S: weight of the L1 semantic term", ge=0)
+    lambda_line: float = doc_field(0.25, "paper lambda_l: extra weight of pixels on fused line segments", ge=0)
     line_width_px: int = doc_field(
-        2, "cv2.line thickness of the line-segment mask at mapping resolution (2 draws a 3-pixel band)"
+        2, "cv2.line thickness of the line-segment mask at mapping resolution (2 draws a 3-pixel band)", ge=1
     )
     # --- densification and pruning (3DGS) -------------------------------------------------------------
-    densify_every: int = doc_field(50, "iterations between densify/prune steps (0 = never densify)")
+    densify_every: int = doc_field(50, "iterations between densify/prune steps (0 = never densify)", ge=0)
     densify_grad_threshold: float = doc_field(
-        2e-4, "mean screen-space gradient norm (NDC units, as 3DGS) above which a Gaussian is cloned or split"
+        2e-4, "mean screen-space gradient norm (NDC units, as 3DGS) above which a Gaussian is cloned or split", ge=0
     )
     percent_dense: float = doc_field(
-        0.01, "Gaussians larger than this fraction of the scene extent are split, smaller ones cloned"
+        0.01, "Gaussians larger than this fraction of the scene extent are split, smaller ones cloned", gt=0, lt=1
     )
-    max_gaussians: int = doc_field(2_000_000, "densification stops when the map holds this many Gaussians")
+    max_gaussians: int = doc_field(2_000_000, "densification stops when the map holds this many Gaussians", gt=0)
     prune_opacity: float = doc_field(
         0.1,
         "before each insertion and the refinement, mature Gaussians below this opacity are removed "
         "(paper 0.6; 0.1 measured +1.3 dB full-resolution PSNR on icl_office_kt0, benchmarks/mapping.py)",
+        ge=0,
     )
     prune_min_age_iters: int = doc_field(
-        100, "a Gaussian is pruned by opacity only this many iterations after insertion or opacity reset"
+        100, "a Gaussian is pruned by opacity only this many iterations after insertion or opacity reset", ge=0
     )
     prune_max_scale_frac: float = doc_field(
-        0.1, "Gaussians whose largest scale exceeds this fraction of the scene extent are removed"
+        0.1, "Gaussians whose largest scale exceeds this fraction of the scene extent are removed", gt=0
     )
     prune_max_screen_px: float = doc_field(
-        0.0, "Gaussians with a screen radius above this are removed at densification (0 = off)"
+        0.0, "Gaussians with a screen radius above this are removed at densification (0 = off)", ge=0
     )
     opacity_reset_every: int = doc_field(
         0,
         "final-refinement iterations between opacity resets while it densifies (0 = never); keyframe "
         "optimisation never resets: Gaussians outside its window would stay transparent",
+        ge=0,
     )
-    opacity_reset_value: float = doc_field(0.01, "opacity is clamped to at most this at a reset")
+    opacity_reset_value: float = doc_field(0.01, "opacity is clamped to at most this at a reset", gt=0, lt=1)
     # --- rendering ------------------------------------------------------------------------------------
-    background: tuple[float, float, float] = doc_field((0.0, 0.0, 0.0), "background colour RGB in [0, 1]")
-    backend: str = doc_field("auto", "mgslam.render backend: auto, cpu, torch or gsplat")
+    background: tuple[float, float, float] = doc_field((0.0, 0.0, 0.0), "background colour RGB in [0, 1]", ge=0, le=1)
+    backend: str = doc_field("auto", "mgslam.render backend: auto, cpu, torch or gsplat", choices=("auto", "cpu", "torch", "gsplat"))
 
     def __post_init__(self) -> None:
-        def need(cond: bool, name: str, message: str) -> None:
-            check(cond, _OWNER, name, f"{message}, got {getattr(self, name)!r}")
-
-        need(0 < self.resolution_scale <= 1, "resolution_scale", "must be in (0, 1]")
-        need(0 < self.refine_resolution_scale <= 1, "refine_resolution_scale", "must be in (0, 1]")
-        for name in ("iters_per_keyframe", "refine_iters", "window_recent", "window_random", "densify_every",
-                     "prune_min_age_iters", "opacity_reset_every", "lr_position_max_steps"):
-            need(getattr(self, name) >= 0, name, "must be >= 0")
-        need(self.lr_position_max_steps > 0, "lr_position_max_steps", "must be > 0")
-        need(0 <= self.current_fraction <= 1, "current_fraction", "must be in [0, 1]")
-        need(self.downsample_ratio >= 1, "downsample_ratio", "must be >= 1")
-        need(0 < self.insert_alpha_threshold <= 1, "insert_alpha_threshold", "must be in (0, 1]")
-        for name in ("insert_depth_margin_rel", "depth_sigma_rel", "depth_jitter", "invalid_depth_jitter",
-                     "max_depth_m", "scene_extent_m", "lambda_depth", "lambda_semantic", "lambda_line",
-                     "densify_grad_threshold", "prune_opacity", "prune_max_screen_px"):
-            need(getattr(self, name) >= 0, name, "must be >= 0")
-        need(0 < self.init_opacity < 1, "init_opacity", "must be in (0, 1)")
-        need(0 < self.opacity_reset_value < 1, "opacity_reset_value", "must be in (0, 1)")
-        need(self.init_scale_factor > 0, "init_scale_factor", "must be > 0")
-        need(0 < self.init_flatness <= 1, "init_flatness", "must be in (0, 1]")
-        for name in ("lr_position_init", "lr_position_final", "lr_color", "lr_semantic", "lr_opacity",
-                     "lr_scale", "lr_rotation"):
-            need(getattr(self, name) >= 0, name, "must be >= 0")
-        need(self.line_width_px >= 1, "line_width_px", "must be >= 1")
-        need(0 < self.percent_dense < 1, "percent_dense", "must be in (0, 1)")
-        need(0 < self.prune_max_scale_frac, "prune_max_scale_frac", "must be > 0")
-        need(self.max_gaussians > 0, "max_gaussians", "must be > 0")
-        need(len(self.background) == 3 and all(0 <= c <= 1 for c in self.background), "background",
-             "must be three values in [0, 1]")
-        need(self.backend in ("auto", "cpu", "torch", "gsplat"), "backend",
-             "must be auto, cpu, torch or gsplat")
+        validate_fields(self)
 
 
 #: Named presets: ``paper`` is the paper's table (and its 0.6 pruning threshold); ``cpu`` the

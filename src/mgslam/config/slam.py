@@ -5,54 +5,62 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from mgslam.config.base import check, doc_field
+from pathlib import Path
+
+from mgslam.config.base import apply_diff, doc_field, validate_fields
+from mgslam.config.dataset import DatasetConfig
 from mgslam.config.mapping import MAPPING_PRESETS, MappingConfig
 from mgslam.config.tracking import TrackingConfig, tracking_preset
+from mgslam.config.yaml_text import read_yaml_mapping
 from mgslam.errors import ConfigError
 
-_OWNER = "SlamConfig"
 MODES = ("offline", "realtime")
+SLAM_PRESETS = ("default", "paper", "preview")
 
 
 @dataclass(frozen=True)
 class SlamConfig:
     """Everything ``mgslam run`` needs; saved as ``config.yaml`` with every run."""
 
+    preset: str = doc_field(
+        "default",
+        "the named preset this config starts from: a config file's other keys are changes to it",
+        choices=SLAM_PRESETS,
+    )
     mode: str = doc_field(
         "offline",
         "offline: every keyframe is fully mapped, deterministic from the seed; "
         "realtime: tracking never waits, mapping does what it can and catches up at the end",
+        choices=MODES,
     )
-    seed: int = doc_field(0, "seed of every random draw (mapping window, Gaussian insertion)")
+    seed: int = doc_field(
+        0, "seed of every random draw (mapping window, Gaussian insertion)", ge=0, lt=2**32
+    )
     mapping_enabled: bool = doc_field(True, "build the Gaussian map (False: tracking only, as --no-map)")
-    max_frames: int = doc_field(0, "process only the first N frames (0 = all)")
-    frame_stride: int = doc_field(1, "use every N-th frame of the sequence")
+    max_frames: int = doc_field(0, "process only the first N frames (0 = all)", ge=0)
+    frame_stride: int = doc_field(1, "use every N-th frame of the sequence", ge=1)
     checkpoint_every_keyframes: int = doc_field(
-        10, "a checkpoint (map state, trajectory so far) is written after this many mapped keyframes"
+        10, "a checkpoint (map state, trajectory so far) is written after this many mapped keyframes", ge=1
     )
-    evaluate_every: int = doc_field(5, "rendering metrics on every N-th frame (DESIGN.md protocol)")
+    evaluate_every: int = doc_field(5, "rendering metrics on every N-th frame (DESIGN.md protocol)", ge=1)
     map_min_seen_fraction: float = doc_field(
         0.8,
         "a tracked frame that is not a keyframe is mapped too when the last 3 mapped frames' depth saw "
         "less than this share of its view (new surface; 0 = map the tracker's keyframes only)",
+        ge=0,
+        le=1,
     )
     tracking: TrackingConfig = field(default_factory=TrackingConfig, metadata={"doc": "the tracker"})
     mapping: MappingConfig = field(
         default_factory=lambda: MAPPING_PRESETS["cpu"], metadata={"doc": "the Gaussian mapping backend"}
     )
 
+    dataset: DatasetConfig = field(
+        default_factory=DatasetConfig, metadata={"doc": "how the sequence is opened (--depth-scale)"}
+    )
+
     def __post_init__(self) -> None:
-        check(self.mode in MODES, _OWNER, "mode", f"must be one of {', '.join(MODES)}, got {self.mode!r}")
-        check(self.max_frames >= 0, _OWNER, "max_frames", f"must be >= 0, got {self.max_frames}")
-        check(self.frame_stride >= 1, _OWNER, "frame_stride", f"must be >= 1, got {self.frame_stride}")
-        check(self.checkpoint_every_keyframes >= 1, _OWNER, "checkpoint_every_keyframes", "must be >= 1")
-        check(self.evaluate_every >= 1, _OWNER, "evaluate_every", "must be >= 1")
-        check(
-            0 <= self.map_min_seen_fraction <= 1,
-            _OWNER,
-            "map_min_seen_fraction",
-            f"must be in [0, 1], got {self.map_min_seen_fraction}",
-        )
+        validate_fields(self)
 
 
 def slam_preset(name: str) -> SlamConfig:
@@ -67,11 +75,31 @@ def slam_preset(name: str) -> SlamConfig:
     if name == "default":
         return SlamConfig()
     if name == "paper":
-        return SlamConfig(tracking=tracking_preset("paper"), mapping=MAPPING_PRESETS["paper"])
+        return SlamConfig(preset=name, tracking=tracking_preset("paper"), mapping=MAPPING_PRESETS["paper"])
     if name == "preview":
         preview = dataclasses.replace(MAPPING_PRESETS["cpu"], iters_per_keyframe=10, refine_iters=50)
-        return SlamConfig(mapping=preview)
+        return SlamConfig(preset=name, mapping=preview)
     raise ConfigError(f"unknown preset {name!r}; known: {', '.join(SLAM_PRESETS)}")
 
 
-SLAM_PRESETS = ("default", "paper", "preview")
+def load_config(path: str | Path, preset: str | None = None) -> SlamConfig:
+    """A config file applied as a diff onto the preset it names (``preset: paper``).
+
+    Keys the file omits keep the preset's values at every depth, so ``mapping: {iters_per_keyframe:
+    60}`` changes that one field; a run's ``config.yaml`` (every key) reloads to the same config.
+
+    Args:
+        path: the YAML file.
+        preset: the preset to start from when the file names none (default ``"default"``); a file
+            naming a different one is an error.
+
+    Raises:
+        ConfigError: one sentence naming the file and the key (or line).
+    """
+    data = read_yaml_mapping(path)
+    named = data.get("preset", preset or "default")
+    if named not in SLAM_PRESETS:
+        raise ConfigError(f"{path}: preset: must be one of {', '.join(SLAM_PRESETS)}, got {named!r}")
+    if preset is not None and named != preset:
+        raise ConfigError(f"{path}: preset: the file starts from {named!r} but --preset asks for {preset!r}")
+    return apply_diff(slam_preset(named), data, str(path))

@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from mgslam.config.base import check, doc_field
+from mgslam.config.base import check, doc_field, validate_fields
 from mgslam.config.features import FeatureConfig, feature_preset
 from mgslam.errors import ConfigError
 
@@ -34,9 +34,9 @@ class TrackingConfig:
         True, "use the 2D line reprojection error (when lines are extracted)"
     )
     use_line_backprojection: bool = doc_field(True, "use the 3D line back-projection error e_3D + beta e_P")
-    line_beta: float = doc_field(0.05, "beta: weight of the endpoint distance e_P in the 3D line error")
+    line_beta: float = doc_field(0.05, "beta: weight of the endpoint distance e_P in the 3D line error", ge=0.0, le=1.0)
     line_sigma_3d_floor_m: float = doc_field(
-        0.003, "lower bound of the 3D line error's sigma at 1 m depth (grows with depth squared)"
+        0.003, "lower bound of the 3D line error's sigma at 1 m depth (grows with depth squared)", gt=0
     )
     use_stereo_coordinate: bool = doc_field(
         False,
@@ -45,124 +45,99 @@ class TrackingConfig:
         "TUM fr1/rpy 2.6 -> 3.1 cm; depth then enters through the landmarks and the 3D line error)",
     )
     stereo_baseline_m: float = doc_field(
-        0.08, "virtual stereo baseline of the RGB-D stereo coordinate u_r = u - fx b / z (ORB-SLAM2: bf / fx)"
+        0.08, "virtual stereo baseline of the RGB-D stereo coordinate u_r = u - fx b / z (ORB-SLAM2: bf / fx)", gt=0
     )
     close_depth_baselines: float = doc_field(
-        40.0, "points closer than this many baselines are 'close' (ORB-SLAM2 ThDepth); farther ones are mono"
+        40.0, "points closer than this many baselines are 'close' (ORB-SLAM2 ThDepth); farther ones are mono", gt=0
     )
-    max_depth_m: float = doc_field(8.0, "keypoints farther than this create no landmark")
-    pose_rounds: int = doc_field(4, "outlier-rejection rounds of pose optimisation")
-    pose_iterations: int = doc_field(10, "LM iterations per pose-optimisation round")
-    ba_rounds: int = doc_field(2, "outlier-rejection rounds of local bundle adjustment")
-    ba_iterations: int = doc_field(8, "LM iterations per local-BA round")
-    ba_threads: int = doc_field(1, "OpenMP threads of local BA (the tracking thread uses the other core)")
-    local_ba_keyframes: int = doc_field(20, "covisible keyframes optimised with each new keyframe")
+    max_depth_m: float = doc_field(8.0, "keypoints farther than this create no landmark", gt=0)
+    pose_rounds: int = doc_field(4, "outlier-rejection rounds of pose optimisation", ge=1)
+    pose_iterations: int = doc_field(10, "LM iterations per pose-optimisation round", ge=1)
+    ba_rounds: int = doc_field(2, "outlier-rejection rounds of local bundle adjustment", ge=1)
+    ba_iterations: int = doc_field(8, "LM iterations per local-BA round", ge=1)
+    ba_threads: int = doc_field(1, "OpenMP threads of local BA (the tracking thread uses the other core)", ge=1)
+    local_ba_keyframes: int = doc_field(20, "covisible keyframes optimised with each new keyframe", ge=1)
     local_ba_fixed_keyframes: int = doc_field(
-        10, "most keyframes held fixed in local BA (those sharing most points)"
+        10, "most keyframes held fixed in local BA (those sharing most points)", ge=1
     )
     motion_radius_px: float = doc_field(
-        15.0, "search radius of motion-model tracking (times the octave scale)"
+        15.0, "search radius of motion-model tracking (times the octave scale)", gt=0
     )
     local_map_radius_px: float = doc_field(
-        3.0, "search radius of local-map tracking (times the octave scale)"
+        3.0, "search radius of local-map tracking (times the octave scale)", gt=0
     )
     local_map_radius_wide_px: float = doc_field(
-        10.0, "local-map search radius right after a relocalisation (times the octave scale)"
+        10.0, "local-map search radius right after a relocalisation (times the octave scale)", gt=0
     )
-    line_radius_px: float = doc_field(20.0, "line projection search: endpoint distance to the predicted line")
+    line_radius_px: float = doc_field(20.0, "line projection search: endpoint distance to the predicted line", gt=0)
     projection_max_hamming: int = doc_field(
         100,
         "ORB Hamming distance accepted by projection searches (ORB-SLAM's TH_HIGH); "
         "descriptor matching keeps the feature config's",
+        gt=0,
+        le=256,
     )
     vo_points: int = doc_field(
         0,
         "motion-model tracking also matches up to this many of the last frame's unmapped keypoints "
         "with depth, closest first (temporary points of ORB-SLAM2 RGB-D); 0 disables",
+        ge=0,
     )
     min_motion_matches: int = doc_field(
-        20, "motion-model tracking needs this many matches (else widen, then fall back)"
+        20, "motion-model tracking needs this many matches (else widen, then fall back)", ge=3
     )
     min_reference_matches: int = doc_field(
-        15, "reference-keyframe tracking needs this many descriptor matches"
+        15, "reference-keyframe tracking needs this many descriptor matches", ge=3
     )
-    min_pose_inliers: int = doc_field(10, "a pose estimate with fewer point+line inliers is rejected")
-    min_local_map_inliers: int = doc_field(30, "tracking is lost below this many inliers after the local map")
-    min_relocalisation_inliers: int = doc_field(50, "a relocalisation is accepted with this many inliers")
-    local_keyframes: int = doc_field(40, "most keyframes whose landmarks form the local map")
-    covisible_per_keyframe: int = doc_field(10, "best covisible neighbours added per local keyframe")
-    kf_max_frames: int = doc_field(30, "a keyframe is due after this many frames (about one second)")
-    kf_min_frames: int = doc_field(0, "no keyframe within this many frames of the last one")
+    min_pose_inliers: int = doc_field(10, "a pose estimate with fewer point+line inliers is rejected", ge=3)
+    min_local_map_inliers: int = doc_field(30, "tracking is lost below this many inliers after the local map", ge=3)
+    min_relocalisation_inliers: int = doc_field(50, "a relocalisation is accepted with this many inliers", ge=3)
+    local_keyframes: int = doc_field(40, "most keyframes whose landmarks form the local map", ge=1)
+    covisible_per_keyframe: int = doc_field(10, "best covisible neighbours added per local keyframe", ge=0)
+    kf_max_frames: int = doc_field(30, "a keyframe is due after this many frames (about one second)", ge=1)
+    kf_min_frames: int = doc_field(0, "no keyframe within this many frames of the last one", ge=0)
     kf_ref_ratio: float = doc_field(
-        0.75, "a keyframe is needed when tracked inliers fall below this fraction of the reference keyframe's"
+        0.75, "a keyframe is needed when tracked inliers fall below this fraction of the reference keyframe's", gt=0, le=1
     )
-    kf_close_tracked: int = doc_field(100, "too few close points: fewer tracked close points than this ...")
-    kf_close_untracked: int = doc_field(70, "... and more untracked close points than this (ORB-SLAM2 RGB-D)")
+    kf_close_tracked: int = doc_field(100, "too few close points: fewer tracked close points than this ...", ge=0)
+    kf_close_untracked: int = doc_field(70, "... and more untracked close points than this (ORB-SLAM2 RGB-D)", ge=0)
     kf_cull_redundancy: float = doc_field(
-        0.9, "a keyframe whose landmarks are seen by enough other keyframes at this fraction is culled"
+        0.9, "a keyframe whose landmarks are seen by enough other keyframes at this fraction is culled", gt=0, le=1
     )
     kf_cull_observers: int = doc_field(
-        3, "other keyframes that must see a landmark for it to count as redundant"
+        3, "other keyframes that must see a landmark for it to count as redundant", ge=1
     )
     landmark_min_found_ratio: float = doc_field(
         0.25,
         "recent landmarks found in fewer than this fraction of the frames they were visible in are culled",
+        ge=0,
+        le=1,
     )
     new_points_per_keyframe: int = doc_field(
-        1000, "most new point landmarks created from depth per keyframe (closest first)"
+        1000, "most new point landmarks created from depth per keyframe (closest first)", ge=0
     )
     min_init_points: int = doc_field(
-        100, "the map starts at the first frame with this many points with depth"
+        100, "the map starts at the first frame with this many points with depth", ge=3
     )
     min_valid_depth_fraction: float = doc_field(
-        0.05, "a frame with less valid depth than this fraction is marked lost (not tracked)"
+        0.05, "a frame with less valid depth than this fraction is marked lost (not tracked)", ge=0, lt=1
     )
     min_image_std: float = doc_field(
-        3.0, "a frame whose grey-level standard deviation is below this (black) is lost"
+        3.0, "a frame whose grey-level standard deviation is below this (black) is lost", ge=0
     )
-    relocalisation_candidates: int = doc_field(12, "keyframes tried per frame when relocalising")
+    relocalisation_candidates: int = doc_field(12, "keyframes tried per frame when relocalising", ge=1)
     offline: bool = doc_field(
         True, "local mapping runs synchronously inside track() (deterministic); False: on its own thread"
     )
 
     def __post_init__(self) -> None:
-        o = "TrackingConfig"
-        check(0.0 <= self.line_beta <= 1.0, o, "line_beta", f"must be in [0, 1], got {self.line_beta}")
-        check(self.line_sigma_3d_floor_m > 0, o, "line_sigma_3d_floor_m", "must be > 0")
-        check(self.stereo_baseline_m > 0, o, "stereo_baseline_m", "must be > 0")
-        check(self.close_depth_baselines > 0, o, "close_depth_baselines", "must be > 0")
-        check(self.max_depth_m > 0, o, "max_depth_m", "must be > 0")
-        for name in ("pose_rounds", "pose_iterations", "ba_rounds", "ba_iterations", "ba_threads"):
-            check(getattr(self, name) >= 1, o, name, f"must be >= 1, got {getattr(self, name)}")
-        check(self.local_ba_keyframes >= 1, o, "local_ba_keyframes", "must be >= 1")
-        check(self.local_ba_fixed_keyframes >= 1, o, "local_ba_fixed_keyframes", "must be >= 1")
-        for name in ("motion_radius_px", "local_map_radius_px", "local_map_radius_wide_px", "line_radius_px"):
-            check(getattr(self, name) > 0, o, name, "must be > 0")
-        for name in (
-            "min_motion_matches",
-            "min_reference_matches",
-            "min_pose_inliers",
-            "min_local_map_inliers",
-            "min_relocalisation_inliers",
-            "min_init_points",
-        ):
-            check(getattr(self, name) >= 3, o, name, f"must be >= 3, got {getattr(self, name)}")
-        check(0 < self.projection_max_hamming <= 256, o, "projection_max_hamming", "must be in (0, 256]")
-        check(self.vo_points >= 0, o, "vo_points", "must be >= 0")
-        check(self.local_keyframes >= 1, o, "local_keyframes", "must be >= 1")
-        check(self.covisible_per_keyframe >= 0, o, "covisible_per_keyframe", "must be >= 0")
-        check(self.kf_max_frames >= 1, o, "kf_max_frames", "must be >= 1")
+        validate_fields(self)
         check(
-            0 <= self.kf_min_frames <= self.kf_max_frames, o, "kf_min_frames", "must be in [0, kf_max_frames]"
+            self.kf_min_frames <= self.kf_max_frames,
+            "TrackingConfig",
+            "kf_min_frames",
+            f"must be <= kf_max_frames ({self.kf_max_frames}), got {self.kf_min_frames}",
         )
-        check(0 < self.kf_ref_ratio <= 1, o, "kf_ref_ratio", "must be in (0, 1]")
-        check(0 < self.kf_cull_redundancy <= 1, o, "kf_cull_redundancy", "must be in (0, 1]")
-        check(self.kf_cull_observers >= 1, o, "kf_cull_observers", "must be >= 1")
-        check(0 <= self.landmark_min_found_ratio <= 1, o, "landmark_min_found_ratio", "must be in [0, 1]")
-        check(self.new_points_per_keyframe >= 0, o, "new_points_per_keyframe", "must be >= 0")
-        check(0 <= self.min_valid_depth_fraction < 1, o, "min_valid_depth_fraction", "must be in [0, 1)")
-        check(self.min_image_std >= 0, o, "min_image_std", "must be >= 0")
-        check(self.relocalisation_candidates >= 1, o, "relocalisation_candidates", "must be >= 1")
 
 
 def tracking_preset(name: str) -> TrackingConfig:
