@@ -274,7 +274,16 @@ void bind_optim(nb::module_& m) {
         require(keypoints_px.shape(1) == 2 && keypoint_octave.shape(0) == k && keypoint_desc.shape(0) == k &&
                     keypoint_desc.shape(1) == 32,
                 "search_by_projection: keypoints K x 2, octaves K, descriptors K x 32");
-        require(width > 0 && height > 0, "search_by_projection: image size must be positive");
+        require(width > 0 && height > 0 && width <= (1 << 16) && height <= (1 << 16),
+                "search_by_projection: image width and height must be in [1, 65536]");
+        require(std::isfinite(fx) && std::isfinite(fy) && std::isfinite(cx) && std::isfinite(cy),
+                "search_by_projection: intrinsics must be finite");
+        require(std::isfinite(radius_px) && radius_px >= 0.0, "search_by_projection: radius_px must be finite and >= 0");
+        require(std::isfinite(ratio) && ratio > 0.0, "search_by_projection: ratio must be finite and > 0");
+        require(octave_window >= 0, "search_by_projection: octave_window must be >= 0");
+        for (size_t i = 0; i < scale_factors.shape(0); ++i)
+          require(std::isfinite(scale_factors.data()[i]) && scale_factors.data()[i] > 0.0f,
+                  "search_by_projection: scale_factors must be finite and > 0");
         const ProjectionSearchParams p{fx, fy, cx, cy, width, height, radius_px, octave_window, max_hamming, ratio};
         nb::gil_scoped_release release;
         return search_by_projection(p, cam_from_world.data(), n, points_in_world.data(), landmark_desc.data(),

@@ -30,13 +30,47 @@ void expect(const char* fn, const char* name, const A& a, std::initializer_list<
   if (!ok) throw nb::value_error((std::string(fn) + ": " + name + " has the wrong shape").c_str());
 }
 
+constexpr int kMaxImageSide = 1 << 16;
+
 rs::Intrinsics intrinsics(float fx, float fy, float cx, float cy, int width, int height) {
-  if (width <= 0 || height <= 0) throw nb::value_error("raster: image size must be positive");
+  if (width <= 0 || height <= 0 || width > kMaxImageSide || height > kMaxImageSide)
+    throw nb::value_error("raster: image width and height must be in [1, 65536]");
   return {fx, fy, cx, cy, width, height};
 }
 
 int64_t n_tiles(int width, int height) {
   return static_cast<int64_t>((width + rs::kTile - 1) / rs::kTile) * ((height + rs::kTile - 1) / rs::kTile);
+}
+
+[[noreturn]] void inconsistent(const char* fn, const std::string& what) {
+  throw nb::value_error((std::string(fn) + ": inconsistent tile lists: " + what).c_str());
+}
+
+// offsets[0] == 0, non-decreasing, offsets[count] == total.
+void check_offsets(const char* fn, const char* name, const int64_t* offsets, int64_t count, int64_t total) {
+  if (offsets[0] != 0) inconsistent(fn, std::string(name) + "[0] must be 0");
+  for (int64_t i = 0; i < count; ++i)
+    if (offsets[i + 1] < offsets[i]) inconsistent(fn, std::string(name) + " must be non-decreasing");
+  if (offsets[count] != total)
+    inconsistent(fn, std::string(name) + "[-1] must equal the number of pairs (" + std::to_string(total) + ")");
+}
+
+template <typename T>
+void check_range(const char* fn, const char* name, const T* values, int64_t count, int64_t lo, int64_t hi) {
+  for (int64_t i = 0; i < count; ++i)
+    if (values[i] < lo || values[i] >= hi)
+      inconsistent(fn, std::string(name) + " holds " + std::to_string(values[i]) + ", outside [" +
+                           std::to_string(lo) + ", " + std::to_string(hi) + ")");
+}
+
+// What the tile kernels index with: every offset, Gaussian id and slot in bounds (O(tiles + N + P),
+// next to the O(256 P) blending).
+void check_tile_lists(const char* fn, int64_t n, int64_t tiles, const int64_t* tile_offsets,
+                      const int32_t* tile_gaussians, const int32_t* pair_slots, const int64_t* pair_base, int64_t p) {
+  check_offsets(fn, "tile_offsets", tile_offsets, tiles, p);
+  check_offsets(fn, "pair_base", pair_base, n, p);
+  check_range(fn, "tile_gaussians", tile_gaussians, p, 0, n);
+  check_range(fn, "pair_slots", pair_slots, p, 0, p);
 }
 
 }  // namespace
@@ -124,6 +158,18 @@ void bind_raster(nb::module_& m) {
         expect(fn, "pair_slots", pair_slots, {p});
         if (p >= (int64_t{1} << 31)) throw nb::value_error("raster_bin_fill: more than 2^31 tile pairs");
         const rs::Intrinsics k = intrinsics(1, 1, 0, 0, width, height);
+        // bin_fill writes where rects and pair_base say: each rectangle inside the tile grid, each
+        // Gaussian's pair count its rectangle's area.
+        const int32_t* r = rects.data();
+        const int64_t* base = pair_base.data();
+        if (base[0] != 0) inconsistent(fn, "pair_base[0] must be 0");
+        for (int64_t g = 0; g < n; ++g, r += 4) {
+          if (!(0 <= r[0] && r[0] <= r[2] && r[2] <= rs::tiles_x(k) && 0 <= r[1] && r[1] <= r[3] &&
+                r[3] <= rs::tiles_y(k)))
+            inconsistent(fn, "rects[" + std::to_string(g) + "] is not a rectangle of the tile grid");
+          if (base[g + 1] - base[g] != static_cast<int64_t>(r[2] - r[0]) * (r[3] - r[1]))
+            inconsistent(fn, "pair_base does not count the tiles of rects[" + std::to_string(g) + "]");
+        }
         nb::gil_scoped_release release;
         rs::bin_fill(n, depths.data(), rects.data(), pair_base.data(), k, tile_offsets.data(),
                      tile_gaussians.data(), pair_slots.data());
@@ -154,6 +200,8 @@ void bind_raster(nb::module_& m) {
         expect(fn, "last", last, {height, width});
         if (nc < 1) throw nb::value_error("raster_forward: need at least one channel");
         const rs::Intrinsics k = intrinsics(1, 1, 0, 0, width, height);
+        check_tile_lists(fn, n, n_tiles(width, height), tile_offsets.data(), tile_gaussians.data(),
+                         pair_slots.data(), pair_base.data(), p);
         const rs::TileLists lists{tile_offsets.data(), tile_gaussians.data(), pair_slots.data(), pair_base.data(),
                                   p};
         nb::gil_scoped_release release;
@@ -191,6 +239,18 @@ void bind_raster(nb::module_& m) {
         expect(fn, "grad_opacities", grad_opacities, {n});
         expect(fn, "grad_channels", grad_channels, {n, nc});
         const rs::Intrinsics k = intrinsics(1, 1, 0, 0, width, height);
+        check_tile_lists(fn, n, n_tiles(width, height), tile_offsets.data(), tile_gaussians.data(),
+                         pair_slots.data(), pair_base.data(), p);
+        // last: each pixel's last contributor, a position in its own tile's list (or -1).
+        const int64_t* off = tile_offsets.data();
+        const int32_t* lp = last.data();
+        for (int y = 0; y < height; ++y)
+          for (int x = 0; x < width; ++x) {
+            const int64_t t = static_cast<int64_t>(y / rs::kTile) * rs::tiles_x(k) + x / rs::kTile;
+            const int32_t l = lp[static_cast<int64_t>(y) * width + x];
+            if (l < -1 || l >= off[t + 1] - off[t])
+              inconsistent(fn, "last holds " + std::to_string(l) + " beyond its tile's list");
+          }
         const rs::TileLists lists{tile_offsets.data(), tile_gaussians.data(), pair_slots.data(), pair_base.data(),
                                   p};
         nb::gil_scoped_release release;

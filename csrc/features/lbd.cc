@@ -1,5 +1,7 @@
 #include "features/lbd.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -115,6 +117,9 @@ class SegmentDescriber {
       local_[k] = std::exp(-d * d / (2.0f * sigma_l * sigma_l));
     }
     band_pairs(pairs_);
+    // The longest accepted segment's grid, so that describe() never allocates (it runs inside an
+    // OpenMP region, where std::bad_alloc would terminate the process).
+    grid_.reserve(3 * static_cast<size_t>(grid_stride(static_cast<int>(max_length()) + 1)));
   }
 
   bool describe(const float* seg, float* floats, uint8_t* bits) {
@@ -138,9 +143,7 @@ class SegmentDescriber {
       std::swap(y0, y1);
     }
     const float length = std::hypot(x1 - x0, y1 - y0);
-    // A segment over twice the image diagonal has most of its region off the image.
-    const float max_length = 2.0f * std::hypot(static_cast<float>(w_), static_cast<float>(h_));
-    if (!(length >= kMinLength && length <= max_length)) return false;
+    if (!(length >= kMinLength && length <= max_length())) return false;
     const float ux = (x1 - x0) / length, uy = (y1 - y0) / length;  // d_line
     const float nx = -uy, ny = ux;                                // d_perp
     const float cx = 0.5f * (x0 + x1), cy = 0.5f * (y0 + y1);
@@ -149,8 +152,8 @@ class SegmentDescriber {
     const float t0 = -0.5f * static_cast<float>(rows_ - 1);
     // Rolling buffer of three grid rows (columns -1 .. cols), padded with kOutside so that the
     // 8-wide loop below may run past the last column.
-    const int stride = (cols + 2 + 7) / 8 * 8 + 8;
-    grid_.resize(3 * stride);
+    const int stride = grid_stride(cols);
+    grid_.resize(3 * stride);  // within the capacity reserved by the constructor
     auto fill = [&](int g, float* out) {  // grid row g in -1 .. rows_
       const float t = t0 + static_cast<float>(g);
       sample_row(img_, h_, w_, cx + t * nx, cy + t * ny, ux, uy, s0 - 1.0f, cols + 2, out);
@@ -272,6 +275,10 @@ class SegmentDescriber {
   int bw_, rows_;
   float min_inside_;
   std::vector<float> row_sums_, global_, local_, grid_;
+
+  // A segment over twice the image diagonal has most of its region off the image.
+  float max_length() const { return 2.0f * std::hypot(static_cast<float>(w_), static_cast<float>(h_)); }
+  static int grid_stride(int cols) { return (cols + 2 + 7) / 8 * 8 + 8; }
   int pairs_[kPairs][2];
 };
 
@@ -290,9 +297,14 @@ int64_t describe(const uint8_t* image, int64_t height, int64_t width, const floa
                  uint8_t* bits_out, uint8_t* valid_out) {
   int64_t n_valid = 0;
   const int threads = std::max(1, n_threads);
-#pragma omp parallel num_threads(threads) if (threads > 1 && count > 1) reduction(+ : n_valid)
+  const int team = threads > 1 && count > 1 ? threads : 1;
+  // Allocated here, not inside the parallel region: std::bad_alloc reaches Python as MemoryError.
+  std::vector<SegmentDescriber> describers;
+  describers.reserve(static_cast<size_t>(team));
+  for (int i = 0; i < team; ++i) describers.emplace_back(image, height, width, band_width, min_inside);
+#pragma omp parallel num_threads(team) if (team > 1) reduction(+ : n_valid)
   {
-    SegmentDescriber describer(image, height, width, band_width, min_inside);
+    SegmentDescriber& describer = describers[omp_get_thread_num()];
 #pragma omp for schedule(dynamic, 1)
     for (int64_t k = 0; k < count; ++k) {
       const bool ok = height >= 2 && width >= 2 &&

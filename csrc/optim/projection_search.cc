@@ -20,6 +20,15 @@ inline int hamming32(const uint8_t* a, const uint8_t* b) {
          __builtin_popcountll(x[2] ^ y[2]) + __builtin_popcountll(x[3] ^ y[3]);
 }
 
+// Grid cell of a pixel coordinate, clamped to [0, cells - 1] in floating point before the cast (a NaN,
+// infinite or huge coordinate would make the conversion undefined).
+inline int cell_of_coord(double x, int cells) {
+  const double c = x / kCellPx;
+  if (!(c >= 0.0)) return 0;  // also NaN
+  if (c >= static_cast<double>(cells - 1)) return cells - 1;
+  return static_cast<int>(c);
+}
+
 }  // namespace
 
 int64_t search_by_projection(const ProjectionSearchParams& p, const double* T, int64_t n,
@@ -35,8 +44,8 @@ int64_t search_by_projection(const ProjectionSearchParams& p, const double* T, i
   std::vector<int32_t> start(gw * gh + 1, 0), order(k);
   std::vector<int32_t> cell_of(k);
   for (int64_t i = 0; i < k; ++i) {
-    const int cx = std::clamp(static_cast<int>(keypoints_px[2 * i] / kCellPx), 0, gw - 1);
-    const int cy = std::clamp(static_cast<int>(keypoints_px[2 * i + 1] / kCellPx), 0, gh - 1);
+    const int cx = cell_of_coord(keypoints_px[2 * i], gw);
+    const int cy = cell_of_coord(keypoints_px[2 * i + 1], gh);
     cell_of[i] = cy * gw + cx;
     start[cell_of[i] + 1]++;
   }
@@ -56,9 +65,11 @@ int64_t search_by_projection(const ProjectionSearchParams& p, const double* T, i
     const int oct = landmark_octave ? landmark_octave[j] : -1;
     double r = p.radius_px;
     if (oct >= 0 && n_scales > 0) r *= scale_factors[std::clamp(oct, 0, n_scales - 1)];
+    if (!(r >= 0.0)) continue;
+    r = std::min(r, static_cast<double>(p.width) + p.height);  // a larger radius covers the image too
     const double r2 = r * r;
-    const int x0 = std::max(0, static_cast<int>((u - r) / kCellPx)), x1 = std::min(gw - 1, static_cast<int>((u + r) / kCellPx));
-    const int y0 = std::max(0, static_cast<int>((v - r) / kCellPx)), y1 = std::min(gh - 1, static_cast<int>((v + r) / kCellPx));
+    const int x0 = cell_of_coord(u - r, gw), x1 = cell_of_coord(u + r, gw);
+    const int y0 = cell_of_coord(v - r, gh), y1 = cell_of_coord(v + r, gh);
     int best = 257, second = 257, best_i = -1;
     const uint8_t* d = landmark_desc + 32 * j;
     for (int cy = y0; cy <= y1; ++cy) {
@@ -67,7 +78,7 @@ int64_t search_by_projection(const ProjectionSearchParams& p, const double* T, i
         for (int s = start[c]; s < start[c + 1]; ++s) {
           const int i = order[s];
           const double du = keypoints_px[2 * i] - u, dv = keypoints_px[2 * i + 1] - v;
-          if (du * du + dv * dv > r2) continue;
+          if (!(du * du + dv * dv <= r2)) continue;  // also a NaN keypoint
           if (oct >= 0 && std::abs(keypoint_octave[i] - oct) > p.octave_window) continue;
           const int h = hamming32(d, keypoint_desc + 32 * i);
           if (h < best) {

@@ -15,6 +15,8 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "raster/raster.h"
@@ -354,18 +356,29 @@ MGSLAM_INLINE int64_t tile_dispatch(int tile, const Args& a, Scratch& s) {
   }
 }
 
+// One scratch per thread, allocated before the parallel region: an exception (std::bad_alloc) thrown
+// inside an OpenMP region terminates the process, outside it reaches Python as MemoryError.
+std::vector<Scratch> thread_scratch(const Args& a, int n_threads) {
+  std::vector<Scratch> scratch;
+  scratch.reserve(static_cast<size_t>(n_threads));
+  for (int i = 0; i < n_threads; ++i) scratch.emplace_back(a.max_list, a.nc);
+  return scratch;
+}
+
 // The parallel tile loop must sit lexically inside each ISA-specific function, so that OpenMP's
 // outlined body inherits its target attribute and the inlined tile kernels are compiled for it.
-#define MGSLAM_DEFINE_TILE_LOOP(NAME, W, ATTR)                                      \
-  template <bool Backward>                                                          \
-  ATTR int64_t NAME(const Args& a) {                                                \
-    int64_t frags = 0;                                                              \
-    _Pragma("omp parallel reduction(+ : frags)") {                                  \
-      Scratch s(a.max_list, a.nc);                                                  \
-      _Pragma("omp for schedule(dynamic, 1)") for (int t = 0; t < a.n_tiles; ++t) \
-        frags += tile_dispatch<Backward, W>(t, a, s);                               \
-    }                                                                               \
-    return frags;                                                                   \
+#define MGSLAM_DEFINE_TILE_LOOP(NAME, W, ATTR)                                                  \
+  template <bool Backward>                                                                      \
+  ATTR int64_t NAME(const Args& a) {                                                            \
+    const int n_threads = std::max(1, std::min(omp_get_max_threads(), a.n_tiles));              \
+    std::vector<Scratch> scratch = thread_scratch(a, n_threads);                                \
+    int64_t frags = 0;                                                                          \
+    _Pragma("omp parallel num_threads(n_threads) reduction(+ : frags)") {                       \
+      Scratch& s = scratch[omp_get_thread_num()];                                               \
+      _Pragma("omp for schedule(dynamic, 1)") for (int t = 0; t < a.n_tiles; ++t)             \
+        frags += tile_dispatch<Backward, W>(t, a, s);                                           \
+    }                                                                                           \
+    return frags;                                                                               \
   }
 
 MGSLAM_DEFINE_TILE_LOOP(tile_loop_avx2, 8, )
@@ -385,16 +398,26 @@ int64_t run_tiles(const Args& a) {
 
 std::atomic<int> g_forced{0};  // 0 automatic, 1 avx2, 2 avx512
 
-bool use_avx512() {
+namespace {
+
+// Whether the CPU runs the AVX-512 kernels (the target features of MGSLAM_TARGET_AVX512).
+bool cpu_has_avx512() {
 #if defined(__x86_64__)
-  const int forced = g_forced.load();
-  if (forced != 0) return forced == 2;
   static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
-                          __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq");
+                          __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq") &&
+                          __builtin_cpu_supports("avx512cd");
   return has;
 #else
   return false;
 #endif
+}
+
+}  // namespace
+
+bool use_avx512() {
+  const int forced = g_forced.load();
+  if (forced != 0) return forced == 2;
+  return cpu_has_avx512();
 }
 
 namespace {
@@ -474,6 +497,12 @@ int64_t rasterize_backward(int64_t n, const float* means2d, const float* conics,
 std::string simd_path() { return use_avx512() ? "avx512" : "avx2"; }
 
 void force_simd_path(const std::string& path) {
+  if (path != "" && path != "avx2" && path != "avx512")
+    throw std::invalid_argument("raster_force_simd_path: path must be '', 'avx2' or 'avx512', got '" + path + "'");
+  if (path == "avx512" && !cpu_has_avx512())
+    throw std::invalid_argument(
+        "raster_force_simd_path: this CPU lacks AVX-512 (avx512f/vl/bw/dq/cd), so the avx512 kernels "
+        "cannot run here; use 'avx2' or '' (automatic)");
   g_forced.store(path == "avx2" ? 1 : path == "avx512" ? 2 : 0);
 }
 

@@ -48,7 +48,7 @@ def doc_field(
     in configs) are given as a zero-argument callable through ``default_factory=``.
     """
     metadata = {"doc": doc}
-    rules = {"ge": ge, "gt": gt, "le": le, "lt": lt, "choices": tuple(choices) if choices is not None else None}
+    rules = {"ge": ge, "gt": gt, "le": le, "lt": lt, "choices": None if choices is None else tuple(choices)}
     metadata.update({k: v for k, v in rules.items() if v is not None})
     if default is dataclasses.MISSING:
         return dataclasses.field(metadata=metadata, **kwargs)
@@ -56,7 +56,7 @@ def doc_field(
 
 
 def check(condition: bool, owner: str, name: str, message: str) -> None:
-    """Raises :class:`ConfigError` (a :class:`FieldError`) naming ``owner.name`` when ``condition`` is false."""
+    """Raises a :class:`FieldError` (a :class:`ConfigError`) naming ``owner.name`` unless ``condition``."""
     if not condition:
         raise FieldError(owner, name, message)
 

@@ -29,7 +29,10 @@ class OrbConfig:
     scale_factor: float = doc_field(1.2, "scale ratio between consecutive pyramid levels", gt=1.0, le=2.0)
     fast_threshold: int = doc_field(20, "FAST threshold preferred in each grid cell", gt=0, lt=255)
     fast_min_threshold: int = doc_field(
-        7, "FAST threshold used in cells where no corner passes fast_threshold (textureless areas)", gt=0, lt=255
+        7,
+        "FAST threshold used in cells where no corner passes fast_threshold (textureless areas)",
+        gt=0,
+        lt=255,
     )
     cell_px: int = doc_field(
         30, "side of the cells (level pixels) where the threshold fallback applies", ge=8
@@ -85,8 +88,12 @@ class LineFusionConfig:
     """Fusion of fragmented segments into longer ones (paper §III-A "Line Segment Fusion")."""
 
     enabled: bool = doc_field(True, "merge fragmented segments")
-    max_angle_deg: float = doc_field(1.0, "segments merge only when their directions differ by less", gt=0, lt=90)
-    max_gap_px: float = doc_field(10.0, "nearest endpoints of the two segments must be closer than this", ge=0)
+    max_angle_deg: float = doc_field(
+        1.0, "segments merge only when their directions differ by less", gt=0, lt=90
+    )
+    max_gap_px: float = doc_field(
+        10.0, "nearest endpoints of the two segments must be closer than this", ge=0
+    )
     max_perp_px: float = doc_field(
         1.5, "perpendicular distance of each endpoint to the other segment's line must be below this", gt=0
     )
@@ -154,7 +161,9 @@ class MatchingConfig:
         80, "LBD matches with a larger Hamming distance are rejected (of 256)", gt=0, le=256
     )
     line_ratio: float = doc_field(0.85, "Lowe ratio for line matches", gt=0, le=1)
-    line_max_angle_deg: float = doc_field(20.0, "matched segments differ in image direction by less", gt=0, le=90)
+    line_max_angle_deg: float = doc_field(
+        20.0, "matched segments differ in image direction by less", gt=0, le=90
+    )
     line_min_length_ratio: float = doc_field(
         0.5, "shorter / longer segment length of a match is at least this", ge=0, le=1
     )

@@ -21,16 +21,24 @@ class MappingConfig:
         1.0, "images are resized by this factor before mapping (0.5 = half width and height)", gt=0, le=1
     )
     refine_resolution_scale: float = doc_field(
-        1.0, "resolution factor of the final refinement (1.0 = full size, so full-size renders stay sharp)", gt=0, le=1
+        1.0,
+        "resolution factor of the final refinement (1.0 = full size, so full-size renders stay sharp)",
+        gt=0,
+        le=1,
     )
-    iters_per_keyframe: int = doc_field(150, "optimisation iterations after each keyframe (paper n_map)", ge=0)
+    iters_per_keyframe: int = doc_field(
+        150, "optimisation iterations after each keyframe (paper n_map)", ge=0
+    )
     refine_iters: int = doc_field(
         1500, "iterations of the final refinement over all keyframes when refine() gets no count", ge=0
     )
     window_recent: int = doc_field(3, "most recent past keyframes in the optimisation window", ge=0)
     window_random: int = doc_field(3, "random older keyframes added to the window (against forgetting)", ge=0)
     current_fraction: float = doc_field(
-        0.5, "share of a keyframe's iterations that render the new keyframe itself; the rest cycle the window", ge=0, le=1
+        0.5,
+        "share of a keyframe's iterations that render the new keyframe itself; the rest cycle the window",
+        ge=0,
+        le=1,
     )
     # --- insertion ----------------------------------------------------------------------------
     downsample_ratio: int = doc_field(
@@ -54,26 +62,43 @@ class MappingConfig:
     fill_invalid_depth: bool = doc_field(
         True, "uncovered pixels without depth get Gaussians at N(mean D, invalid_depth_jitter * std D)"
     )
-    invalid_depth_jitter: float = doc_field(0.5, "paper: 0.5 sigma around the mean depth for invalid pixels", ge=0)
-    max_depth_m: float = doc_field(0.0, "observed depth beyond this is treated as invalid (0 = no limit)", ge=0)
+    invalid_depth_jitter: float = doc_field(
+        0.5, "paper: 0.5 sigma around the mean depth for invalid pixels", ge=0
+    )
+    max_depth_m: float = doc_field(
+        0.0, "observed depth beyond this is treated as invalid (0 = no limit)", ge=0
+    )
     init_opacity: float = doc_field(0.9, "opacity of new Gaussians, in (0, 1)", gt=0, lt=1)
     init_scale_factor: float = doc_field(
-        0.5, "initial isotropic scale = factor * sqrt(r_d) * pixel footprint (D / f) of the new Gaussian", gt=0
+        0.5,
+        "initial isotropic scale = factor * sqrt(r_d) * pixel footprint (D / f) of the new Gaussian",
+        gt=0,
     )
     init_flatness: float = doc_field(
-        0.1, "where depth gives a surface normal, new Gaussians are flat: normal-axis scale = this * in-plane", gt=0, le=1
+        0.1,
+        "where depth gives a surface normal, new Gaussians are flat: normal-axis scale = this * in-plane",
+        gt=0,
+        le=1,
     )
     # --- learning rates (paper table; positions as 3DGS) -------------------------------------------
-    lr_position_init: float = doc_field(1.6e-4, "initial position learning rate, times the scene extent", ge=0)
+    lr_position_init: float = doc_field(
+        1.6e-4, "initial position learning rate, times the scene extent", ge=0
+    )
     lr_position_final: float = doc_field(1.6e-6, "final position learning rate, times the scene extent", ge=0)
-    lr_position_max_steps: int = doc_field(30000, "mapping iterations of the exponential position-lr decay", gt=0)
-    lr_color: float = doc_field(2.5e-3, "learning rate of the SH degree-0 colour coefficients (paper l_feat)", ge=0)
+    lr_position_max_steps: int = doc_field(
+        30000, "mapping iterations of the exponential position-lr decay", gt=0
+    )
+    lr_color: float = doc_field(
+        2.5e-3, "learning rate of the SH degree-0 colour coefficients (paper l_feat)", ge=0
+    )
     lr_semantic: float = doc_field(2.5e-3, "learning rate of the 3-channel semantic feature", ge=0)
     lr_opacity: float = doc_field(0.05, "learning rate of the opacity logits (paper l_opacity)", ge=0)
     lr_scale: float = doc_field(1e-3, "learning rate of the log-scales (paper l_scale)", ge=0)
     lr_rotation: float = doc_field(1e-3, "learning rate of the quaternions (paper l_rotat)", ge=0)
     scene_extent_m: float = doc_field(
-        0.0, "scene extent scaling position lr and densification; 0 = estimated from the first keyframe depth", ge=0
+        0.0,
+        "scene extent scaling position lr and densification; 0 = estimated from the first keyframe depth",
+        ge=0,
     )
     # --- loss -----------------------------------------------------------------------------------------
     lambda_depth: float = doc_field(0.1, "paper lambda_D: weight of the L1 depth term (metres)", ge=0)
@@ -81,19 +106,28 @@ class MappingConfig:
         True, "compare the blended depth with alpha * observed depth (unbiased; False = the paper's plain L1)"
     )
     lambda_semantic: float = doc_field(0.1, "paper lambda_S: weight of the L1 semantic term", ge=0)
-    lambda_line: float = doc_field(0.25, "paper lambda_l: extra weight of pixels on fused line segments", ge=0)
+    lambda_line: float = doc_field(
+        0.25, "paper lambda_l: extra weight of pixels on fused line segments", ge=0
+    )
     line_width_px: int = doc_field(
         2, "cv2.line thickness of the line-segment mask at mapping resolution (2 draws a 3-pixel band)", ge=1
     )
     # --- densification and pruning (3DGS) -------------------------------------------------------------
     densify_every: int = doc_field(50, "iterations between densify/prune steps (0 = never densify)", ge=0)
     densify_grad_threshold: float = doc_field(
-        2e-4, "mean screen-space gradient norm (NDC units, as 3DGS) above which a Gaussian is cloned or split", ge=0
+        2e-4,
+        "mean screen-space gradient norm (NDC units, as 3DGS) above which a Gaussian is cloned or split",
+        ge=0,
     )
     percent_dense: float = doc_field(
-        0.01, "Gaussians larger than this fraction of the scene extent are split, smaller ones cloned", gt=0, lt=1
+        0.01,
+        "Gaussians larger than this fraction of the scene extent are split, smaller ones cloned",
+        gt=0,
+        lt=1,
     )
-    max_gaussians: int = doc_field(2_000_000, "densification stops when the map holds this many Gaussians", gt=0)
+    max_gaussians: int = doc_field(
+        2_000_000, "densification stops when the map holds this many Gaussians", gt=0
+    )
     prune_opacity: float = doc_field(
         0.1,
         "before each insertion and the refinement, mature Gaussians below this opacity are removed "
@@ -101,7 +135,9 @@ class MappingConfig:
         ge=0,
     )
     prune_min_age_iters: int = doc_field(
-        100, "a Gaussian is pruned by opacity only this many iterations after insertion or opacity reset", ge=0
+        100,
+        "a Gaussian is pruned by opacity only this many iterations after insertion or opacity reset",
+        ge=0,
     )
     prune_max_scale_frac: float = doc_field(
         0.1, "Gaussians whose largest scale exceeds this fraction of the scene extent are removed", gt=0
@@ -117,8 +153,14 @@ class MappingConfig:
     )
     opacity_reset_value: float = doc_field(0.01, "opacity is clamped to at most this at a reset", gt=0, lt=1)
     # --- rendering ------------------------------------------------------------------------------------
-    background: tuple[float, float, float] = doc_field((0.0, 0.0, 0.0), "background colour RGB in [0, 1]", ge=0, le=1)
-    backend: str = doc_field("auto", "mgslam.render backend: auto, cpu, torch or gsplat", choices=("auto", "cpu", "torch", "gsplat"))
+    background: tuple[float, float, float] = doc_field(
+        (0.0, 0.0, 0.0), "background colour RGB in [0, 1]", ge=0, le=1
+    )
+    backend: str = doc_field(
+        "auto",
+        "mgslam.render backend: auto, cpu, torch or gsplat",
+        choices=("auto", "cpu", "torch", "gsplat"),
+    )
 
     def __post_init__(self) -> None:
         validate_fields(self)

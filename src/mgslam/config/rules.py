@@ -87,8 +87,12 @@ def _within(value: Any, rules: dict) -> bool:
     choices = rules.get("choices")
     if choices is not None and value not in choices:
         return False
-    checks = (("ge", lambda b: value >= b), ("gt", lambda b: value > b), ("le", lambda b: value <= b),
-              ("lt", lambda b: value < b))
+    checks = (
+        ("ge", lambda b: value >= b),
+        ("gt", lambda b: value > b),
+        ("le", lambda b: value <= b),
+        ("lt", lambda b: value < b),
+    )
     try:
         return all(test(rules[key]) for key, test in checks if rules.get(key) is not None)
     except TypeError:

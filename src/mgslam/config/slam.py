@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-
 from pathlib import Path
 
 from mgslam.config.base import apply_diff, doc_field, validate_fields

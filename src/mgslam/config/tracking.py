@@ -34,7 +34,9 @@ class TrackingConfig:
         True, "use the 2D line reprojection error (when lines are extracted)"
     )
     use_line_backprojection: bool = doc_field(True, "use the 3D line back-projection error e_3D + beta e_P")
-    line_beta: float = doc_field(0.05, "beta: weight of the endpoint distance e_P in the 3D line error", ge=0.0, le=1.0)
+    line_beta: float = doc_field(
+        0.05, "beta: weight of the endpoint distance e_P in the 3D line error", ge=0.0, le=1.0
+    )
     line_sigma_3d_floor_m: float = doc_field(
         0.003, "lower bound of the 3D line error's sigma at 1 m depth (grows with depth squared)", gt=0
     )
@@ -45,17 +47,23 @@ class TrackingConfig:
         "TUM fr1/rpy 2.6 -> 3.1 cm; depth then enters through the landmarks and the 3D line error)",
     )
     stereo_baseline_m: float = doc_field(
-        0.08, "virtual stereo baseline of the RGB-D stereo coordinate u_r = u - fx b / z (ORB-SLAM2: bf / fx)", gt=0
+        0.08,
+        "virtual stereo baseline of the RGB-D stereo coordinate u_r = u - fx b / z (ORB-SLAM2: bf / fx)",
+        gt=0,
     )
     close_depth_baselines: float = doc_field(
-        40.0, "points closer than this many baselines are 'close' (ORB-SLAM2 ThDepth); farther ones are mono", gt=0
+        40.0,
+        "points closer than this many baselines are 'close' (ORB-SLAM2 ThDepth); farther ones are mono",
+        gt=0,
     )
     max_depth_m: float = doc_field(8.0, "keypoints farther than this create no landmark", gt=0)
     pose_rounds: int = doc_field(4, "outlier-rejection rounds of pose optimisation", ge=1)
     pose_iterations: int = doc_field(10, "LM iterations per pose-optimisation round", ge=1)
     ba_rounds: int = doc_field(2, "outlier-rejection rounds of local bundle adjustment", ge=1)
     ba_iterations: int = doc_field(8, "LM iterations per local-BA round", ge=1)
-    ba_threads: int = doc_field(1, "OpenMP threads of local BA (the tracking thread uses the other core)", ge=1)
+    ba_threads: int = doc_field(
+        1, "OpenMP threads of local BA (the tracking thread uses the other core)", ge=1
+    )
     local_ba_keyframes: int = doc_field(20, "covisible keyframes optimised with each new keyframe", ge=1)
     local_ba_fixed_keyframes: int = doc_field(
         10, "most keyframes held fixed in local BA (those sharing most points)", ge=1
@@ -69,7 +77,9 @@ class TrackingConfig:
     local_map_radius_wide_px: float = doc_field(
         10.0, "local-map search radius right after a relocalisation (times the octave scale)", gt=0
     )
-    line_radius_px: float = doc_field(20.0, "line projection search: endpoint distance to the predicted line", gt=0)
+    line_radius_px: float = doc_field(
+        20.0, "line projection search: endpoint distance to the predicted line", gt=0
+    )
     projection_max_hamming: int = doc_field(
         100,
         "ORB Hamming distance accepted by projection searches (ORB-SLAM's TH_HIGH); "
@@ -90,19 +100,33 @@ class TrackingConfig:
         15, "reference-keyframe tracking needs this many descriptor matches", ge=3
     )
     min_pose_inliers: int = doc_field(10, "a pose estimate with fewer point+line inliers is rejected", ge=3)
-    min_local_map_inliers: int = doc_field(30, "tracking is lost below this many inliers after the local map", ge=3)
-    min_relocalisation_inliers: int = doc_field(50, "a relocalisation is accepted with this many inliers", ge=3)
+    min_local_map_inliers: int = doc_field(
+        30, "tracking is lost below this many inliers after the local map", ge=3
+    )
+    min_relocalisation_inliers: int = doc_field(
+        50, "a relocalisation is accepted with this many inliers", ge=3
+    )
     local_keyframes: int = doc_field(40, "most keyframes whose landmarks form the local map", ge=1)
     covisible_per_keyframe: int = doc_field(10, "best covisible neighbours added per local keyframe", ge=0)
     kf_max_frames: int = doc_field(30, "a keyframe is due after this many frames (about one second)", ge=1)
     kf_min_frames: int = doc_field(0, "no keyframe within this many frames of the last one", ge=0)
     kf_ref_ratio: float = doc_field(
-        0.75, "a keyframe is needed when tracked inliers fall below this fraction of the reference keyframe's", gt=0, le=1
+        0.75,
+        "a keyframe is needed when tracked inliers fall below this fraction of the reference keyframe's",
+        gt=0,
+        le=1,
     )
-    kf_close_tracked: int = doc_field(100, "too few close points: fewer tracked close points than this ...", ge=0)
-    kf_close_untracked: int = doc_field(70, "... and more untracked close points than this (ORB-SLAM2 RGB-D)", ge=0)
+    kf_close_tracked: int = doc_field(
+        100, "too few close points: fewer tracked close points than this ...", ge=0
+    )
+    kf_close_untracked: int = doc_field(
+        70, "... and more untracked close points than this (ORB-SLAM2 RGB-D)", ge=0
+    )
     kf_cull_redundancy: float = doc_field(
-        0.9, "a keyframe whose landmarks are seen by enough other keyframes at this fraction is culled", gt=0, le=1
+        0.9,
+        "a keyframe whose landmarks are seen by enough other keyframes at this fraction is culled",
+        gt=0,
+        le=1,
     )
     kf_cull_observers: int = doc_field(
         3, "other keyframes that must see a landmark for it to count as redundant", ge=1

@@ -408,7 +408,13 @@ def search_by_projection_reference(
     max_hamming=100,
     ratio=0.8,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Brute-force numpy twin of :func:`search_by_projection` (tests only)."""
+    """Brute-force numpy twin of :func:`search_by_projection` (tests only).
+
+    Like the native op it refuses a radius that is not a finite number >= 0 and caps the search
+    radius at ``w + h`` (which covers the image from any projection inside it).
+    """
+    if not (np.isfinite(radius_px) and radius_px >= 0):
+        raise ValueError(f"search_by_projection: radius_px must be finite and >= 0, got {radius_px}")
     fx, fy, cx, cy = intrinsics
     w, h = image_size
     x = np.asarray(points_in_world, np.float64) @ cam_from_world[:3, :3].T + cam_from_world[:3, 3]
@@ -427,6 +433,7 @@ def search_by_projection_reference(
         oct_j = -1 if landmark_octave is None else int(landmark_octave[j])
         if oct_j >= 0 and scale_factors is not None:
             r *= float(np.float32(scale_factors[min(oct_j, len(scale_factors) - 1)]))
+        r = min(r, float(w + h))
         near = ((kp[:, 0] - u) ** 2 + (kp[:, 1] - v) ** 2) <= r * r
         if oct_j >= 0 and keypoint_octave is not None:
             near &= np.abs(np.asarray(keypoint_octave) - oct_j) <= octave_window

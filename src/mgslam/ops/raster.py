@@ -203,7 +203,9 @@ def simd_path() -> str:
 
 
 def force_simd_path(path: str) -> None:
-    """Forces ``avx2`` or ``avx512`` tile kernels (``""`` = automatic); for benchmarks."""
-    if path not in ("", "avx2", "avx512"):
-        raise ValueError(f"SIMD path must be '', 'avx2' or 'avx512', got {path!r}")
+    """Forces ``avx2`` or ``avx512`` tile kernels (``""`` = automatic); for benchmarks.
+
+    Raises:
+        ValueError: an unknown path, or ``avx512`` on a CPU without AVX-512 (it would die of SIGILL).
+    """
     core().raster_force_simd_path(path)

@@ -55,7 +55,9 @@ def test_a_nested_feature_key_keeps_the_preset_feature_counts(tmp_path):
 def test_the_file_names_its_preset(tmp_path):
     loaded = load_config(_write(tmp_path / "c.yaml", "preset: paper\nmapping: {iters_per_keyframe: 61}\n"))
     paper = slam_preset("paper")
-    assert loaded == dataclasses.replace(paper, mapping=dataclasses.replace(paper.mapping, iters_per_keyframe=61))
+    assert loaded == dataclasses.replace(
+        paper, mapping=dataclasses.replace(paper.mapping, iters_per_keyframe=61)
+    )
     assert load_config(_write(tmp_path / "d.yaml", "seed: 3\n"), preset="preview").mapping.refine_iters == 50
     with pytest.raises(ConfigError, match=r"c.yaml: preset: the file starts from 'paper' but --preset asks"):
         load_config(tmp_path / "c.yaml", preset="default")
@@ -67,7 +69,10 @@ def test_the_file_names_its_preset(tmp_path):
     ("text", "message"),
     [
         # types (reproducers: `seed: 1.5` and `mapping_enabled: 'no'` were accepted, the latter truthy)
-        ("mapping:\n  iters_per_keyframe: lots\n", r"mapping.iters_per_keyframe: must be an integer >= 0, got 'lots'"),
+        (
+            "mapping:\n  iters_per_keyframe: lots\n",
+            r"mapping.iters_per_keyframe: must be an integer >= 0, got 'lots'",
+        ),
         ("seed: 1.5\n", r"seed: must be an integer in \[0, 4294967296\), got 1.5"),
         ("seed: -1\n", r"seed: must be an integer in \[0, 4294967296\), got -1"),
         ("seed: 18446744073709551616\n", r"seed: must be an integer in \[0, 4294967296\)"),
@@ -75,14 +80,35 @@ def test_the_file_names_its_preset(tmp_path):
         ("mode: fastest\n", r"mode: must be one of 'offline', 'realtime', got 'fastest'"),
         ("mapping: {backend: cuda}\n", r"mapping.backend: must be one of 'auto', 'cpu', 'torch', 'gsplat'"),
         ("dataset: {depth_scale: 0}\n", r"dataset.depth_scale: must be null or a number > 0, got 0.0"),
-        ("tracking: {kf_min_frames: 40}\n", r"tracking.kf_min_frames: must be <= kf_max_frames \(30\), got 40"),
-        ("tracking: {features: {lines: {detector: hough}}}\n", r"tracking.features.lines.detector: must be one"),
+        (
+            "tracking: {kf_min_frames: 40}\n",
+            r"tracking.kf_min_frames: must be <= kf_max_frames \(30\), got 40",
+        ),
+        (
+            "tracking: {features: {lines: {detector: hough}}}\n",
+            r"tracking.features.lines.detector: must be one",
+        ),
         # YAML tags that yield non-numbers
-        ("mapping:\n  lr_scale: !!timestamp 2001-12-14\n", r"mapping.lr_scale: must be a number >= 0, got datetime"),
-        ("mapping:\n  lr_scale: !!binary aGVsbG8=\n", r"mapping.lr_scale: must be a number >= 0, got b'hello'"),
-        ("mapping:\n  lr_scale: !!float 481,2\n", r"line 2: not valid YAML \(!!float '481,2' is not a valid float"),
-        ("mapping:\n  iters_per_keyframe: !!int 0x1g\n", r"line 2: not valid YAML \(!!int '0x1g' is not a valid int"),
-        ("!!python/object/apply:os.system [echo hi]\n", r"line 1: not valid YAML \(could not determine a constructor"),
+        (
+            "mapping:\n  lr_scale: !!timestamp 2001-12-14\n",
+            r"mapping.lr_scale: must be a number >= 0, got datetime",
+        ),
+        (
+            "mapping:\n  lr_scale: !!binary aGVsbG8=\n",
+            r"mapping.lr_scale: must be a number >= 0, got b'hello'",
+        ),
+        (
+            "mapping:\n  lr_scale: !!float 481,2\n",
+            r"line 2: not valid YAML \(!!float '481,2' is not a valid float",
+        ),
+        (
+            "mapping:\n  iters_per_keyframe: !!int 0x1g\n",
+            r"line 2: not valid YAML \(!!int '0x1g' is not a valid int",
+        ),
+        (
+            "!!python/object/apply:os.system [echo hi]\n",
+            r"line 1: not valid YAML \(could not determine a constructor",
+        ),
         # syntax, structure
         ("mapping:\n  lr_scale: [1, 2\n", r"line 3: not valid YAML \(while parsing a flow sequence"),
         ("seed: 1\n  mode: x\n", r"line 2: not valid YAML"),
