@@ -107,9 +107,9 @@ def test_realtime_mode_maps_every_keyframe_and_refuses_resume(small_room, tmp_pa
     assert memory["samples"][0]["keyframe_images_mb"] >= 0
     # The synthetic room has its scene mesh: depth is scored against the true surface too; the
     # held-out views' captured depth is noise-free, so both figures agree there.
-    groups = evaluate_run(run_dir.root, sequence, write_metrics=False)["rendering"]["groups"]
-    assert groups["keyframes"]["true_depth_l1_cm"] < groups["keyframes"]["depth_l1_cm"]
+    groups = evaluate_run(run_dir.root, sequence, write_metrics=False).rendering.groups
+    assert groups["keyframes"].true_depth_l1_cm < groups["keyframes"].depth_l1_cm
     heldout = groups["heldout_views"]
-    assert heldout["true_depth_l1_cm"] == pytest.approx(heldout["depth_l1_cm"], abs=0.05)
+    assert heldout.true_depth_l1_cm == pytest.approx(heldout.depth_l1_cm, abs=0.05)
     with pytest.raises(MgslamError, match="offline"):
         SlamSystem(sequence, _config(mode="realtime"), run_dir).run(resume=True, show_progress=False)

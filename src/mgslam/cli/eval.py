@@ -6,11 +6,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 from pathlib import Path
 
 from mgslam.cli import evaluate_run
+from mgslam.errors import EvaluationError
 from mgslam.eval.protocol import ATE_MAX_DT_S
 from mgslam.eval.trajectory import RPE_DELTA_UNITS
+
+logger = logging.getLogger(__name__)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -77,14 +81,24 @@ def run_traj(args: argparse.Namespace) -> int:
         rpe_delta=args.rpe_delta,
         rpe_delta_unit=args.rpe_unit,
     )
-    plot_path = args.plot or args.est.with_name(f"{args.est.stem}_ate.png")
-    plot_trajectory_evaluation(evaluation, plot_path, title=f"{args.est.name} vs {args.gt.name}")
     print(f"ground truth      {args.gt}")
     print(f"estimate          {args.est}")
-    print(format_trajectory_table(evaluation))
-    print(f"plot              {plot_path}")
+    print(format_trajectory_table(evaluation), flush=True)
+    plot_path = args.plot or args.est.with_name(f"{args.est.stem}_ate.png")
+    try:
+        plot_trajectory_evaluation(evaluation, plot_path, title=f"{args.est.name} vs {args.gt.name}")
+    except OSError as exc:
+        if args.plot:  # asked for: an error, once the figures are printed
+            raise EvaluationError(f"{plot_path}: cannot write the plot ({exc.strerror})") from exc
+        logger.warning(
+            "%s: cannot write the plot (%s); skipped, choose a writable place with --plot PNG",
+            plot_path, exc.strerror,
+        )
+        plot_path = None
+    print(f"plot              {plot_path or 'skipped (not writable)'}")
     if args.json:
-        record = {"gt": str(args.gt), "est": str(args.est), "plot": str(plot_path), **evaluation.to_dict()}
+        record = {"gt": str(args.gt), "est": str(args.est), "plot": plot_path and str(plot_path)}
+        record |= evaluation.to_dict()
         atomic_write_text(args.json, json.dumps(record, indent=2) + "\n")
         print(f"json              {args.json}")
     return 0

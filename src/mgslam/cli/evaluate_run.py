@@ -77,15 +77,16 @@ def run(args: argparse.Namespace) -> int:
         resolution_scale=args.scale,
         localize_iters=LOCALIZE_ITERS if args.localize_iters is None else args.localize_iters,
     )
-    run_info = evaluation["run"]
-    print(f"run               {args.run_dir}")
-    print(f"dataset           {args.data} ({evaluation['dataset']['format']}, {len(sequence)} frames)")
-    size = "no map.ply" if run_info["map_ply_mb"] is None else f"{run_info['map_ply_mb']:.2f} MB"
+    run_info = evaluation.run
+    state = "PARTIAL (interrupted before its final outputs)" if run_info.partial else run_info.completeness
+    print(f"run               {args.run_dir} ({state})")
+    print(f"dataset           {args.data} ({evaluation.dataset.format}, {len(sequence)} frames)")
+    size = "no map.ply" if run_info.map_ply_mb is None else f"{run_info.map_ply_mb:.2f} MB"
     print(
-        f"map               {run_info['n_gaussians']} Gaussians, {size}; "
-        f"{run_info['n_keyframes']} keyframes, {run_info['n_poses']} poses"
+        f"map               {run_info.n_gaussians} Gaussians, {size}; "
+        f"{run_info.n_keyframes} keyframes, {run_info.n_poses} poses"
     )
-    print(format_run_evaluation(evaluation, args.run_dir, sequence))
+    print(format_run_evaluation(evaluation))
     print(f"metrics           {args.run_dir / 'metrics.json'} (key 'evaluation')")
     if not args.no_report:
         print(f"report            {write_report(args.run_dir, evaluation, sequence, backend=args.backend)}")

@@ -5,10 +5,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+import shlex
+import sys
 from pathlib import Path
 
 from mgslam.config import load_yaml
 from mgslam.config.slam import SLAM_PRESETS, SlamConfig, slam_preset
+from mgslam.errors import ConfigError
 
 logger = logging.getLogger(__name__)
 
@@ -40,6 +43,9 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, help="override the config's seed")
     parser.add_argument("--depth-scale", type=float, help="override the dataset's depth units per metre")
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace the run already in --out (its files are deleted)"
+    )
     parser.add_argument("--no-eval", action="store_true", help="skip evaluation and report.html")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -62,21 +68,81 @@ def resolve_config(args: argparse.Namespace) -> SlamConfig:
 def run(args: argparse.Namespace) -> int:
     from mgslam.datasets import open_sequence
     from mgslam.io.run_dir import RunDirectory
-    from mgslam.pipeline.system import SlamSystem
+    from mgslam.io.run_lock import RunLock
 
+    if args.resume and args.overwrite:
+        raise ConfigError("--resume and --overwrite contradict each other; choose one")
     config = resolve_config(args)
     sequence = open_sequence(args.data, depth_scale=args.depth_scale)
     run_dir = RunDirectory(args.out or Path("runs") / sequence.name)
-    with _RunLog(run_dir.log):
-        logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))
-        summary = SlamSystem(sequence, config, run_dir).run(
-            resume=args.resume, show_progress=not args.no_progress
-        )
-        print(summary.line())
-        if not args.no_eval:
-            evaluate_and_report(run_dir.root, sequence, config)
+    with RunLock(run_dir.lock):
+        prepare_run_folder(run_dir, resume=args.resume, overwrite=args.overwrite)
+        with _RunLog(run_dir):
+            try:
+                return _run_locked(args, config, sequence, run_dir)
+            except KeyboardInterrupt:
+                if config.mode == "realtime":
+                    hint = "a realtime run cannot be resumed; start it again with --overwrite"
+                else:
+                    hint = f"continue the run with: {resume_command(args, run_dir)}"
+                logger.warning("interrupted; %s", hint)
+                print(f"mgslam run: interrupted; {hint}", file=sys.stderr)
+                raise
+
+
+def _run_locked(args: argparse.Namespace, config: SlamConfig, sequence, run_dir) -> int:
+    from mgslam.pipeline.system import SlamSystem
+
+    logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))
+    system = SlamSystem(sequence, config, run_dir)
+    evaluate = None if args.no_eval else (lambda: evaluate_and_report(run_dir.root, sequence, config))
+    summary = system.run(resume=args.resume, show_progress=not args.no_progress, evaluate=evaluate)
+    if not system.stages_run:
+        print(f"{run_dir.root}: the run is already complete; nothing to resume")
+        return 0
+    print(summary.line())
     print(f"outputs in {run_dir.root}")
     return 0
+
+
+def prepare_run_folder(run_dir, *, resume: bool, overwrite: bool) -> None:
+    """Refuses a folder that already holds a run unless ``resume`` (continue it) or ``overwrite``
+    (delete its files first); clears what a killed write left behind.
+
+    Raises:
+        RunFolderError: the folder holds a run and neither flag is given, or holds foreign files.
+    """
+    from mgslam.io.run_dir import RunFolderError
+
+    run_dir.remove_temporaries()
+    if resume:
+        return
+    entries = run_dir.entries()
+    if overwrite:
+        if entries:
+            logger.warning("--overwrite: deleting the run in %s", run_dir.root)
+            run_dir.clear()
+        return
+    if entries:
+        shown = ", ".join(entries[:4]) + (", ..." if len(entries) > 4 else "")
+        raise RunFolderError(
+            f"{run_dir.root}: not empty ({shown}); continue that run with --resume, replace it with "
+            "--overwrite, or choose another --out"
+        )
+
+
+def resume_command(args: argparse.Namespace, run_dir) -> str:
+    """The command line that continues this run (``mgslam run DATA --out DIR --resume`` + options)."""
+    parts = ["mgslam", "run", shlex.quote(str(args.data)), "--out", shlex.quote(str(run_dir.root))]
+    for flag in ("config", "preset", "mode", "max_frames", "seed", "depth_scale"):
+        value = getattr(args, flag, None)
+        if value is not None and not (flag == "preset" and value == "default"):
+            parts += [f"--{flag.replace('_', '-')}", shlex.quote(str(value))]
+    if args.no_map:
+        parts.append("--no-map")
+    if args.no_eval:
+        parts.append("--no-eval")
+    return " ".join([*parts, "--resume"])
 
 
 def evaluate_and_report(run_root: Path, sequence, config: SlamConfig) -> None:
@@ -85,18 +151,19 @@ def evaluate_and_report(run_root: Path, sequence, config: SlamConfig) -> None:
     from mgslam.eval.run_evaluation import evaluate_run, format_run_evaluation
 
     evaluation = evaluate_run(run_root, sequence, every=config.evaluate_every)
-    print(format_run_evaluation(evaluation, run_root, sequence))
+    print(format_run_evaluation(evaluation))
     print(f"report: {write_report(run_root, evaluation, sequence)}")
 
 
 class _RunLog:
-    """Copies the ``mgslam`` loggers' INFO records into the run's log.txt while the run lasts.
+    """Copies the ``mgslam`` loggers' INFO records into the run's log.txt while the run lasts
+    (opened for appending, never through a symbolic link: :meth:`RunDirectory.open_log`).
 
     The CLI sets the root level to INFO at most (see ``mgslam.cli._configure_logging``).
     """
 
-    def __init__(self, path: Path) -> None:
-        self.handler = logging.FileHandler(path, encoding="utf-8")
+    def __init__(self, run_dir) -> None:
+        self.handler = logging.StreamHandler(run_dir.open_log())
         self.handler.setLevel(logging.INFO)
         self.handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
         self.logger = logging.getLogger("mgslam")
@@ -106,4 +173,4 @@ class _RunLog:
 
     def __exit__(self, *exc) -> None:
         self.logger.removeHandler(self.handler)
-        self.handler.close()
+        self.handler.stream.close()

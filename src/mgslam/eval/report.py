@@ -1,10 +1,13 @@
 """``report.html`` of a run: one self-contained page (inline CSS, PNGs embedded as base64).
 
-Sections: the run summary (dataset, frames, keyframes, Gaussians, map size, timings per stage
-and the other figures of ``metrics.json``), the pinned evaluation protocol, the trajectory against
-the ground truth (top view and ATE over time, :mod:`mgslam.eval.plots`) with its table, the
-rendering table per group of views, PSNR per keyframe, and a grid of views (captured | rendered |
-rendered depth | colour error) for the worst, median and best sampled views and a held-out view.
+Sections: a warning when the run is partial (interrupted before its final outputs), the run summary
+(dataset, frames, keyframes, Gaussians, map size, timings per stage and the other figures of
+``metrics.json``), the pinned evaluation protocol, the trajectory against the ground truth (top
+view and ATE over time, :mod:`mgslam.eval.plots`) with its table, the rendering table per group of
+views, PSNR per keyframe, a grid of views (captured | rendered | rendered depth | colour error) for
+the worst, median and best sampled views and a held-out view, then one section per further part of
+the evaluation (:attr:`mgslam.eval.run_results.RunEvaluation.sections`), written by its function
+in :data:`SECTION_REPORTS` (a section without one is shown as its JSON).
 """
 
 from __future__ import annotations
@@ -12,8 +15,10 @@ from __future__ import annotations
 import base64
 import html
 import io
+import json
 import math
 import tempfile
+from collections.abc import Callable
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -26,23 +31,24 @@ from mgslam.errors import EvaluationError
 from mgslam.eval.image import LPIPS_NOT_AVAILABLE
 from mgslam.eval.plots import plot_trajectory_evaluation
 from mgslam.eval.run_evaluation import (
-    VIEW_GROUPS,
     RenderedView,
     RunFiles,
     ViewSpec,
     evaluate_run_trajectory,
-    group_records,
     heldout_sequence,
     read_run,
     render_view,
     select_views,
 )
+from mgslam.eval.run_results import VIEW_GROUPS, RunEvaluation, ViewRecord, group_records
 from mgslam.eval.trajectory import ErrorStats, TrajectoryEvaluation
 from mgslam.io.run_dir import RunDirectory
 from mgslam.utils.atomic import atomic_write_text
 
 #: Colour error shown in the view grid: mean absolute RGB difference, this value drawn as white.
 ERROR_DISPLAY_MAX = 0.25
+#: ``{section key: function(section) -> HTML}`` of the evaluation's further sections.
+SECTION_REPORTS: dict[str, Callable[[object], str]] = {}
 
 _CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2em auto; max-width: 1200px;
@@ -57,6 +63,7 @@ td.label, th.label { text-align: left; }
 pre { background: #f1f3f7; padding: 0.8em 1em; border-radius: 4px; font-size: 0.88em; white-space: pre-wrap; }
 img { max-width: 100%; border: 1px solid #d5d9e0; background: white; }
 .note { color: #8a5a00; }
+.partial { color: #8a1c00; background: #fff0e6; border: 1px solid #e0a080; padding: 0.6em 1em; }
 """
 
 
@@ -104,16 +111,16 @@ def trajectory_png(trajectory: TrajectoryEvaluation, title: str) -> bytes:
         return path.read_bytes()
 
 
-def _psnr_values(records: list[dict]) -> tuple[np.ndarray, np.ndarray]:
-    index = np.array([r["frame_index"] for r in records], dtype=float)
-    psnr = np.array([float(r["psnr_db"]) for r in records])
+def _psnr_values(records: list[ViewRecord]) -> tuple[np.ndarray, np.ndarray]:
+    index = np.array([r.frame_index for r in records], dtype=float)
+    psnr = np.array([r.psnr_db for r in records])
     return index, np.where(np.isfinite(psnr), psnr, np.nan)
 
 
-def psnr_png(evaluation: dict, dpi: int = 100) -> bytes:
+def psnr_png(evaluation: RunEvaluation, dpi: int = 100) -> bytes:
     """PSNR of every keyframe over the frame index, the sampled non-keyframes beside it, and the
     held-out mean as a line."""
-    groups = group_records(evaluation["rendering"]["views"])
+    groups = group_records(evaluation.rendering.views)
     fig = Figure(figsize=(11, 3.8), dpi=dpi, layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots()
@@ -125,16 +132,16 @@ def psnr_png(evaluation: dict, dpi: int = 100) -> bytes:
         ax.plot(
             other_index, other_psnr, "s", color="tab:orange", ms=4, label=f"non-keyframes ({len(others)})"
         )
-    heldout = evaluation["rendering"]["groups"]["heldout_views"]
-    if heldout["n"]:
+    heldout = evaluation.rendering.groups["heldout_views"]
+    if heldout.n:
         ax.axhline(
-            float(heldout["psnr_db"]),
+            heldout.psnr_db,
             color="tab:green",
             ls="--",
             lw=1,
-            label=f"held-out mean ({heldout['n']} views)",
+            label=f"held-out mean ({heldout.n} views)",
         )
-    exact = sum(not math.isfinite(float(r["psnr_db"])) for r in evaluation["rendering"]["views"])
+    exact = sum(not math.isfinite(r.psnr_db) for r in evaluation.rendering.views)
     title = "PSNR per keyframe"
     if exact:
         title += f" ({exact} exact renders, PSNR inf, not drawn)"
@@ -180,22 +187,22 @@ def view_grid_png(views: list[tuple[str, RenderedView]], dpi: int = 90) -> bytes
 
 
 # ------------------------------------------------------------------------------------------- views
-def choose_views(records: list[dict]) -> list[tuple[str, dict]]:
+def choose_views(records: list[ViewRecord]) -> list[tuple[str, ViewRecord]]:
     """``(label, record)`` of the worst, median and best sampled views by PSNR, then the median
     held-out view (labels give the PSNR)."""
 
-    def label(name: str, record: dict) -> str:
-        psnr = f"PSNR {_fmt(float(record['psnr_db']), 2)} dB"
-        if record["kind"] == "heldout":
-            return f"{name}: view {record['frame_index']}, {psnr}"
-        return f"{name}: frame {record['frame_index']} ({record['kind'].replace('_', '-')}), {psnr}"
+    def label(name: str, record: ViewRecord) -> str:
+        psnr = f"PSNR {_fmt(record.psnr_db, 2)} dB"
+        if record.kind == "heldout":
+            return f"{name}: view {record.frame_index}, {psnr}"
+        return f"{name}: frame {record.frame_index} ({record.kind.replace('_', '-')}), {psnr}"
 
-    sampled = sorted((r for r in records if r["sampled"]), key=lambda r: float(r["psnr_db"]))
-    chosen: list[tuple[str, dict]] = []
+    sampled = sorted((r for r in records if r.sampled), key=lambda r: r.psnr_db)
+    chosen: list[tuple[str, ViewRecord]] = []
     for name, position in (("worst", 0), ("median", len(sampled) // 2), ("best", len(sampled) - 1)):
         if sampled and all(sampled[position] is not r for _, r in chosen):
             chosen.append((label(name, sampled[position]), sampled[position]))
-    heldout = sorted((r for r in records if r["kind"] == "heldout"), key=lambda r: float(r["psnr_db"]))
+    heldout = sorted((r for r in records if r.kind == "heldout"), key=lambda r: r.psnr_db)
     if heldout:
         chosen.append((label("held-out", heldout[len(heldout) // 2]), heldout[len(heldout) // 2]))
     return chosen
@@ -204,7 +211,7 @@ def choose_views(records: list[dict]) -> list[tuple[str, dict]]:
 def _render_chosen(
     run: RunFiles,
     sequence: Sequence,
-    chosen: list[tuple[str, dict]],
+    chosen: list[tuple[str, ViewRecord]],
     every: int,
     scale: float,
     backend: str,
@@ -214,14 +221,13 @@ def _render_chosen(
     }
     heldout = heldout_sequence(sequence)
     for _, record in chosen:
-        if record["kind"] == "heldout":  # rendered at its localised pose, as it was scored
-            pose = np.asarray(record["world_from_cam"], dtype=np.float64)
-            specs[("heldout", record["frame_index"])] = ViewSpec(
-                record["frame_index"], record["timestamp_s"], "heldout", False, pose
+        if record.kind == "heldout":  # rendered at its localised pose, as it was scored
+            specs[("heldout", record.frame_index)] = ViewSpec(
+                record.frame_index, record.timestamp_s, "heldout", False, record.world_from_cam
             )
     out = []
     for label, record in chosen:
-        spec = specs.get((record["kind"], record["frame_index"]))
+        spec = specs.get((record.kind, record.frame_index))
         if spec is None:
             continue
         source = heldout if spec.kind == "heldout" else sequence
@@ -233,19 +239,20 @@ def _render_chosen(
 
 
 # ----------------------------------------------------------------------------------------- sections
-def _summary_section(evaluation: dict, metrics: dict) -> str:
-    dataset, run = evaluation["dataset"], evaluation["run"]
-    camera = dataset["camera"]
+def _summary_section(evaluation: RunEvaluation, metrics: dict) -> str:
+    dataset, run = evaluation.dataset, evaluation.run
+    camera = dataset.camera
     rows = [
-        ["dataset", f"{dataset['name']} ({dataset['format']}) — {dataset['path']}"],
-        ["frames in the dataset", str(dataset["n_frames"])],
-        ["held-out views", str(dataset["n_heldout"])],
+        ["dataset", f"{dataset.name} ({dataset.format}) — {dataset.path}"],
+        ["frames in the dataset", str(dataset.n_frames)],
+        ["held-out views", str(dataset.n_heldout)],
         ["camera", f"{camera['width']}x{camera['height']}, fx {camera['fx']:.1f}, fy {camera['fy']:.1f}"],
-        ["poses in trajectory.txt", str(run["n_poses"])],
-        ["keyframes", str(run["n_keyframes"])],
-        ["Gaussians in map.ply", str(run["n_gaussians"])],
-        ["map.ply size", "no map.ply" if run["map_ply_mb"] is None else f"{run['map_ply_mb']:.2f} MB"],
-        ["evaluation time", f"{evaluation['elapsed_s']:.1f} s"],
+        ["run state", "PARTIAL (interrupted)" if run.partial else run.completeness],
+        ["poses in trajectory.txt", str(run.n_poses)],
+        ["keyframes", str(run.n_keyframes)],
+        ["Gaussians in map.ply", str(run.n_gaussians)],
+        ["map.ply size", "no map.ply" if run.map_ply_mb is None else f"{run.map_ply_mb:.2f} MB"],
+        ["evaluation time", f"{evaluation.elapsed_s:.1f} s"],
     ]
     parts = ["<h2>Run summary</h2>", _table(["", "value"], rows)]
     timings = _timing_rows(metrics)
@@ -314,10 +321,10 @@ def _stats_row(label: str, stats: ErrorStats, factor: float) -> list[str]:
     return [label, *(_fmt(v * factor, 3) for v in values), str(stats.count)]
 
 
-def _trajectory_section(evaluation: dict, trajectory: TrajectoryEvaluation | None) -> str:
+def _trajectory_section(evaluation: RunEvaluation, trajectory: TrajectoryEvaluation | None) -> str:
     parts = ["<h2>Trajectory against ground truth</h2>"]
     if trajectory is None:
-        parts.append(f'<p class="note">{html.escape(evaluation["trajectory_note"])}</p>')
+        parts.append(f'<p class="note">{html.escape(evaluation.trajectory_note)}</p>')
         return "\n".join(parts)
     assoc = trajectory.associated
     rows = [_stats_row("ATE, all frames [cm]", trajectory.ate.stats, 100.0)]
@@ -332,63 +339,63 @@ def _trajectory_section(evaluation: dict, trajectory: TrajectoryEvaluation | Non
         f"(within {assoc.max_dt_s:g} s). {html.escape(trajectory.protocol)}</p>",
         _table(["", "rmse", "mean", "median", "std", "max", "n"], rows),
     ]
-    if evaluation["trajectory_note"]:
-        parts.append(f'<p class="note">{html.escape(evaluation["trajectory_note"])}</p>')
-    parts.append(_img(trajectory_png(trajectory, f"{evaluation['dataset']['name']}"), "trajectory and ATE"))
+    if evaluation.trajectory_note:
+        parts.append(f'<p class="note">{html.escape(evaluation.trajectory_note)}</p>')
+    parts.append(_img(trajectory_png(trajectory, evaluation.dataset.name), "trajectory and ATE"))
     return "\n".join(parts)
 
 
-def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) -> str:
-    rendering = evaluation["rendering"]
+def _rendering_section(evaluation: RunEvaluation, views: list[tuple[str, RenderedView]]) -> str:
+    rendering = evaluation.rendering
     if rendering is None:
-        return f'<h2>Rendering</h2>\n<p class="note">{html.escape(evaluation["rendering_note"])}</p>'
+        return f'<h2>Rendering</h2>\n<p class="note">{html.escape(evaluation.rendering_note)}</p>'
     rows = []
-    with_truth = bool(rendering.get("true_depth"))
-    localised = rendering["groups"].get("heldout_views", {})
+    with_truth = bool(rendering.true_depth)
+    groups = rendering.groups
+    localised = groups["heldout_views"]
     for key, label in VIEW_GROUPS.items():
-        group = rendering["groups"].get(key, {"n": 0})
-        if not group["n"]:
+        group = groups[key]
+        if not group.n:
             rows.append([label, "0", "-", "-", "-", "-"] + (["-"] if with_truth else []))
             continue
-        lpips = group["lpips"]
         rows.append(
             [
                 label,
-                str(group["n"]),
-                _fmt(group["psnr_db"], 2),
-                _fmt(group["ssim"], 4),
-                "n/a" if lpips == LPIPS_NOT_AVAILABLE else _fmt(lpips, 4),
-                _fmt(group["depth_l1_cm"], 3),
+                str(group.n),
+                _fmt(group.psnr_db, 2),
+                _fmt(group.ssim, 4),
+                "n/a" if group.lpips == LPIPS_NOT_AVAILABLE else _fmt(group.lpips, 4),
+                _fmt(group.depth_l1_cm, 3),
             ]
-            + ([_fmt(group.get("true_depth_l1_cm"), 3)] if with_truth else [])
+            + ([_fmt(group.true_depth_l1_cm, 3)] if with_truth else [])
         )
     notes = [
-        f"training views: the sampled frames (every {rendering['every']}th) that are keyframes; "
+        f"training views: the sampled frames (every {rendering.every}th) that are keyframes; "
         "non-keyframes: the other sampled frames; every keyframe: all keyframes at their final pose; "
         "held-out at GT pose: the held-out views rendered at the ground-truth pose mapped into "
         "the estimate's frame by the ATE alignment; held-out views: the same views after that pose is "
         "localised against the map"
         + (
-            f" (mean correction {localised['pose_correction_cm']:.2f} cm, "
-            f"{localised['pose_correction_deg']:.3f} deg)"
-            if "pose_correction_cm" in localised
+            f" (mean correction {localised.pose_correction_cm:.2f} cm, "
+            f"{localised.pose_correction_deg:.3f} deg)"
+            if localised.pose_correction_cm is not None
             else ""
         )
         + ".",
-        f"Colour metrics on {rendering['colour_pixels']}; depth: {rendering['depth']}"
-        + (f"; {rendering['true_depth']}." if with_truth else "."),
-        f"LPIPS: {rendering['lpips']}. Render backend: {rendering['backend']}; images at "
-        f"{rendering.get('resolution_scale', 1.0):g}x the captured size.",
+        f"Colour metrics on {rendering.colour_pixels}; depth: {rendering.depth}"
+        + (f"; {rendering.true_depth}." if with_truth else "."),
+        f"LPIPS: {rendering.lpips}. Render backend: {rendering.backend}; images at "
+        f"{rendering.resolution_scale:g}x the captured size.",
     ]
-    if rendering.get("heldout_localization"):
-        notes.append(rendering["heldout_localization"] + ".")
-    if rendering["heldout_note"]:
-        notes.append(rendering["heldout_note"] + ".")
-    for item in rendering["unreadable_views"]:
+    if rendering.heldout_localization:
+        notes.append(rendering.heldout_localization + ".")
+    if rendering.heldout_note:
+        notes.append(rendering.heldout_note + ".")
+    for item in rendering.unreadable_views:
         notes.append(f"left out: {item['kind'].replace('_', '-')} {item['frame_index']}: {item['error']}")
     parts = [
         "<h2>Rendering</h2>",
-        f"<p>{html.escape(rendering['protocol'])}</p>",
+        f"<p>{html.escape(rendering.protocol)}</p>",
         _table(
             ["views", "n", "PSNR [dB]", "SSIM", "LPIPS", "depth L1 [cm]"]
             + (["true depth L1 [cm]"] if with_truth else []),
@@ -408,9 +415,19 @@ def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) 
     return "\n".join(parts)
 
 
+def _partial_banner(evaluation: RunEvaluation) -> str:
+    return f'<p class="partial">{html.escape(evaluation.partial_note)}</p>' if evaluation.partial_note else ""
+
+
+def _json_section(section) -> str:
+    """A further section without a report function: its title and JSON."""
+    text = json.dumps(section.to_dict(), indent=2, default=str)
+    return f"<h2>{html.escape(section.title)}</h2>\n<pre>{html.escape(text)}</pre>"
+
+
 def write_report(
     run_dir: str | Path,
-    evaluation: dict | None,
+    evaluation: RunEvaluation | None,
     sequence: Sequence,
     *,
     backend: str = "auto",
@@ -420,7 +437,7 @@ def write_report(
     Args:
         run_dir: the run folder.
         evaluation: the result of :func:`mgslam.eval.run_evaluation.evaluate_run`; ``None`` reads
-            it from the run's ``metrics.json``.
+            it from the run's ``metrics.json`` (further sections are then left out).
         sequence: the dataset the run was evaluated on (ground truth and captured frames).
         backend: render backend for the few views of the grid.
 
@@ -428,20 +445,21 @@ def write_report(
         EvaluationError: ``evaluation`` is None and metrics.json holds no evaluation.
         DatasetError: a run file is missing or malformed.
     """
-    files = RunDirectory(run_dir)
+    files = RunDirectory(run_dir, create=False)
     metrics = files.read_metrics()
     if evaluation is None:
-        evaluation = metrics.get("evaluation")
-        if evaluation is None:
+        if "evaluation" not in metrics:
             raise EvaluationError(f"{files.metrics}: no evaluation; run `mgslam eval run` first")
+        evaluation = RunEvaluation.from_dict(metrics["evaluation"])
     run = read_run(run_dir)
-    trajectory, _ = evaluate_run_trajectory(run, sequence)
-    rendering = evaluation["rendering"]
+    trajectory = evaluation.trajectory
+    if trajectory is None:
+        trajectory, _ = evaluate_run_trajectory(run, sequence)
+    rendering = evaluation.rendering
     views = []
     if rendering is not None:
-        chosen = choose_views(rendering["views"])
-        scale = rendering.get("resolution_scale", 1.0)
-        views = _render_chosen(run, sequence, chosen, rendering["every"], scale, backend)
+        chosen = choose_views(rendering.views)
+        views = _render_chosen(run, sequence, chosen, rendering.every, rendering.resolution_scale, backend)
     generated = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     title = f"mgslam run report — {run.root.name}"
     page = "\n".join(
@@ -456,11 +474,13 @@ def write_report(
             "<body>",
             f"<h1>{html.escape(title)}</h1>",
             f'<p class="meta">{html.escape(str(run.root))} · generated {generated}</p>',
+            _partial_banner(evaluation),
             _summary_section(evaluation, metrics),
             "<h2>Evaluation protocol</h2>",
-            f"<pre>{html.escape(evaluation['protocol'])}</pre>",
+            f"<pre>{html.escape(evaluation.protocol)}</pre>",
             _trajectory_section(evaluation, trajectory),
             _rendering_section(evaluation, views),
+            *(SECTION_REPORTS.get(section.key, _json_section)(section) for section in evaluation.sections),
             "</body>",
             "</html>",
         ]

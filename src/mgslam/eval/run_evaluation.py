@@ -24,16 +24,20 @@ taken on pixels with a valid depth in both the capture and the render; the rende
 expected depth (:meth:`mgslam.render.RenderOutput.expected_depth`: the alpha-blended depth divided
 by alpha, where alpha >= 0.5), the depth the mapper's alpha-weighted depth loss fits to the capture.
 
-Results are a JSON-ready dict; :func:`evaluate_run` merges it into ``metrics.json`` under the key
-``"evaluation"``. Infinite values (the PSNR of an exact render) are written as the string ``"inf"``
-so the file stays strict JSON.
+Results are typed (:mod:`mgslam.eval.run_results`: :class:`~mgslam.eval.run_results.RunEvaluation`
+and its parts, each with ``to_dict()``); :func:`evaluate_run` writes their JSON into ``metrics.json``
+under the key ``"evaluation"``, beside the run's own sections. A run interrupted before its final
+outputs is evaluated as it is and marked partial (``run.completeness``).
+
+Further evaluations (structure completion, mesh) hook in through :data:`SECTION_EVALUATORS`: each
+entry is a function ``(run: RunFiles, sequence) -> section | None`` returning a dataclass with
+``key``, ``title`` and ``to_dict()`` (:class:`~mgslam.eval.run_results.EvaluationSection`).
 """
 
 from __future__ import annotations
 
 import functools
 import logging
-import math
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -52,6 +56,16 @@ from mgslam.eval.protocol import (
     EVALUATION_PROTOCOL,
     RENDER_EVERY_N_FRAMES,
     rendering_protocol_line,
+)
+from mgslam.eval.run_results import (
+    HELDOUT_KINDS,
+    VIEW_GROUPS,
+    DatasetInfo,
+    RenderingEvaluation,
+    RunEvaluation,
+    RunInfo,
+    ViewRecord,
+    group_records,
 )
 from mgslam.eval.surface_depth import SurfaceDepth
 from mgslam.eval.trajectory import (
@@ -79,22 +93,14 @@ logger = logging.getLogger(__name__)
 #: Largest difference (s) between a frame's timestamp and the run's pose for it (TUM files keep
 #: 6 decimals, so a frame's own timestamp comes back within 5e-7 s).
 POSE_MATCH_TOLERANCE_S = 1e-4
-#: Group keys of the rendering results, in report order, with their labels.
-VIEW_GROUPS = {
-    "training_views": "training views",
-    "non_keyframes": "non-keyframes",
-    "keyframes": "every keyframe",
-    "heldout_views": "held-out views",
-    "heldout_at_gt_pose": "held-out at GT pose",
-}
-#: Kinds of the held-out records: localised against the map, and at the aligned ground-truth pose.
-HELDOUT_KINDS = {"heldout": "heldout_views", "heldout_at_gt_pose": "heldout_at_gt_pose"}
 #: Description of the pixels colour metrics are taken on (see the module docstring).
 COLOUR_MASK_RULE = "captured pixels that are not pure black (all pixels when every one is)"
 TRUE_DEPTH_RULE = (
     "true depth L1: the same rendered depth against the scene mesh ray-cast at the frame's ground-truth "
     "pose, on the same pixels"
 )
+#: Further evaluations, each ``(run, sequence) -> section or None`` (see the module docstring).
+SECTION_EVALUATORS: list = []
 DEPTH_RULE = (
     "expected rendered depth (alpha-blended depth / alpha, where alpha >= 0.5) against captured depth, "
     "pixels valid in both"
@@ -123,7 +129,7 @@ class RunFiles:
 
     @property
     def map_ply(self) -> Path:
-        return RunDirectory(self.root).map_ply
+        return RunDirectory(self.root, create=False).map_ply
 
     @functools.cached_property
     def gaussians(self) -> GaussianParams:
@@ -178,7 +184,7 @@ def read_run(run_dir: str | Path) -> RunFiles:
     root = Path(run_dir)
     if not root.is_dir():
         raise DatasetError(f"{root}: run folder not found")
-    files = RunDirectory(root)
+    files = RunDirectory(root, create=False)
     timestamps_s, world_from_cam = read_tum_trajectory(files.trajectory)
     if files.keyframes.is_file():
         keyframe_timestamps_s, keyframe_world_from_cam = read_tum_trajectory(files.keyframes)
@@ -245,16 +251,6 @@ class ViewSpec:
     kind: str
     sampled: bool
     world_from_cam: np.ndarray
-
-
-def view_groups(kind: str, sampled: bool) -> list[str]:
-    """The keys of :data:`VIEW_GROUPS` a view of ``kind`` (see :class:`ViewSpec`) counts in."""
-    if kind in HELDOUT_KINDS:
-        return [HELDOUT_KINDS[kind]]
-    groups = ["keyframes"] if kind == "keyframe" else []
-    if sampled:
-        groups.append("training_views" if kind == "keyframe" else "non_keyframes")
-    return groups
 
 
 def _matches(query_s: np.ndarray, reference_s: np.ndarray) -> dict[int, int]:
@@ -393,96 +389,32 @@ def score_view(
     )
 
 
-def jsonable_float(value: float | None) -> float | str | None:
-    """``value`` as strict JSON: infinities become ``"inf"``/``"-inf"``, NaN ``"nan"``."""
-    if value is None or math.isfinite(value):
-        return value
-    return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-
-
-def _view_record(spec: ViewSpec, metrics: ImageMetrics) -> dict:
-    return {
-        "frame_index": spec.frame_index,
-        "timestamp_s": spec.timestamp_s,
-        "kind": spec.kind,
-        "sampled": spec.sampled,
-        "psnr_db": jsonable_float(metrics.psnr_db),
-        "ssim": metrics.ssim,
-        "depth_l1_cm": metrics.depth_l1_cm,
-        "true_depth_l1_cm": metrics.true_depth_l1_cm,
-        "lpips": metrics.lpips,
-    }
-
-
-def _metrics_of(record: dict) -> ImageMetrics:
-    return ImageMetrics(
-        psnr_db=float(record["psnr_db"]),
-        ssim=float(record["ssim"]),
-        depth_l1_cm=record["depth_l1_cm"],
-        lpips=record["lpips"],
-        true_depth_l1_cm=record.get("true_depth_l1_cm"),
-    )
-
-
-def group_records(views: list[dict]) -> dict[str, list[dict]]:
-    """The per-view records of :func:`evaluate_run` by group key (:data:`VIEW_GROUPS` order)."""
-    groups: dict[str, list[dict]] = {key: [] for key in VIEW_GROUPS}
-    for record in views:
-        for key in view_groups(record["kind"], record["sampled"]):
-            groups[key].append(record)
-    return groups
-
-
-def summarise_group(records: list[dict]) -> dict:
-    """Means over a group's views: ``n``, ``psnr_db``, ``ssim``, ``depth_l1_cm`` (None without
-    depth), ``true_depth_l1_cm`` (None without a scene mesh), ``lpips``
-    (:data:`LPIPS_NOT_AVAILABLE` without weights), and ``pose_correction_cm`` /
-    ``pose_correction_deg`` for localised views; only ``n`` when empty."""
-    if not records:
-        return {"n": 0}
-    metrics = [_metrics_of(r) for r in records]
-    depths = [m.depth_l1_cm for m in metrics if m.depth_l1_cm is not None]
-    true_depths = [m.true_depth_l1_cm for m in metrics if m.true_depth_l1_cm is not None]
-    lpips = [m.lpips for m in metrics if m.lpips is not None]
-    corrections = {
-        key: float(np.mean([r[key] for r in records]))
-        for key in ("pose_correction_cm", "pose_correction_deg")
-        if all(key in r for r in records)
-    }
-    return corrections | {
-        "n": len(records),
-        "psnr_db": jsonable_float(float(np.mean([m.psnr_db for m in metrics]))),
-        "ssim": float(np.mean([m.ssim for m in metrics])),
-        "depth_l1_cm": float(np.mean(depths)) if depths else None,
-        "true_depth_l1_cm": float(np.mean(true_depths)) if true_depths else None,
-        "lpips": float(np.mean(lpips)) if lpips else LPIPS_NOT_AVAILABLE,
-    }
-
-
-def rendering_table(evaluation: dict) -> str:
+def rendering_table(evaluation: RunEvaluation) -> str:
     """The text table of an :func:`evaluate_run` result's rendering groups, with the protocol line
     (the reason when there is no rendering part)."""
-    rendering = evaluation["rendering"]
+    rendering = evaluation.rendering
     if rendering is None:
-        return evaluation["rendering_note"]
-    groups = group_records(rendering["views"])
-    table = format_rendering_table({VIEW_GROUPS[k]: [_metrics_of(r) for r in v] for k, v in groups.items()})
+        return evaluation.rendering_note
+    groups = group_records(rendering.views)
+    table = format_rendering_table({VIEW_GROUPS[k]: [r.metrics for r in v] for k, v in groups.items()})
     # The last line is the pinned protocol; this run's line adds any departure from it.
-    lines = [table.rsplit("\n", 1)[0], rendering["protocol"]]
-    if rendering.get("heldout_localization"):
-        lines.append(rendering["heldout_localization"])
+    lines = [table.rsplit("\n", 1)[0], rendering.protocol]
+    if rendering.heldout_localization:
+        lines.append(rendering.heldout_localization)
     return "\n".join(lines)
 
 
-def format_run_evaluation(evaluation: dict, run_dir: str | Path, sequence: Sequence) -> str:
-    """Text of an :func:`evaluate_run` result: the trajectory table
-    (:func:`mgslam.eval.trajectory.format_trajectory_table`, recomputed from the run's files) or why
-    there is none, then :func:`rendering_table`."""
-    trajectory, note = evaluate_run_trajectory(read_run(run_dir), sequence)
-    lines = [] if trajectory is None else [format_trajectory_table(trajectory)]
-    if note:
-        lines.append(f"note: {note}")
+def format_run_evaluation(evaluation: RunEvaluation) -> str:
+    """Text of an :func:`evaluate_run` result: a partial-run warning, the trajectory table
+    (:func:`mgslam.eval.trajectory.format_trajectory_table`) or why there is none, then
+    :func:`rendering_table` and a line per further section."""
+    lines = [f"WARNING: {evaluation.partial_note}"] if evaluation.partial_note else []
+    if evaluation.trajectory is not None:
+        lines.append(format_trajectory_table(evaluation.trajectory))
+    if evaluation.trajectory_note:
+        lines.append(f"note: {evaluation.trajectory_note}")
     lines.append(rendering_table(evaluation))
+    lines += [f"{section.title}: see metrics.json '{section.key}'" for section in evaluation.sections]
     return "\n".join(lines)
 
 
@@ -533,7 +465,7 @@ def evaluate_rendering(
     lpips_weights_dir: str | Path | None = None,
     resolution_scale: float = 1.0,
     localize_iters: int = LOCALIZE_ITERS,
-) -> dict:
+) -> RenderingEvaluation:
     """Renders and scores the views of :func:`select_views` and the held-out views (when the
     sequence has them and ``trajectory`` gives the alignment: each at the aligned ground-truth pose
     and, unless ``localize_iters`` is 0, after that many localisation steps); the ``rendering``
@@ -563,7 +495,7 @@ def evaluate_rendering(
         if surface is not None
         else {}
     )
-    def score(source: Sequence, spec: ViewSpec, frame: Frame) -> dict:
+    def score(source: Sequence, spec: ViewSpec, frame: Frame) -> ViewRecord:
         view = render_view(
             run, source.camera, spec, frame, backend=backend, resolution_scale=resolution_scale
         )
@@ -573,7 +505,7 @@ def evaluate_rendering(
         if true_pose is not None:
             true_depth = surface.depth(view_camera(source.camera, resolution_scale), true_pose)
         metrics = score_view(view, lpips_weights_dir=lpips_weights_dir, true_depth_m=true_depth)
-        return _view_record(spec, metrics)
+        return ViewRecord(spec.frame_index, spec.timestamp_s, spec.kind, spec.sampled, metrics)
 
     records, unreadable = [], []
     for source, spec in jobs:
@@ -590,29 +522,30 @@ def evaluate_rendering(
                 iters=localize_iters, background=run.background, backend=backend,
             )
             localized_spec = replace(spec, kind="heldout", world_from_cam=localized.world_from_cam)
-            record = score(source, localized_spec, frame)
-            record.update(pose_correction_cm=100.0 * localized.correction_m,
-                          pose_correction_deg=localized.correction_deg,
-                          world_from_cam=localized.world_from_cam.tolist())
+            record = replace(
+                score(source, localized_spec, frame),
+                pose_correction_cm=100.0 * localized.correction_m,
+                pose_correction_deg=localized.correction_deg,
+                world_from_cam=localized.world_from_cam,
+            )
             records.append(record)
     if heldout is not None and trajectory is not None and localize_iters <= 0:
         heldout_note = "held-out views not localised against the map (localize_iters 0)"
     lpips_found = find_lpips_weights(lpips_weights_dir) is not None
-    return {
-        "protocol": _rendering_protocol(every, resolution_scale),
-        "heldout_localization": heldout_localization_rule(localize_iters) if heldout is not None else None,
-        "every": every,
-        "resolution_scale": resolution_scale,
-        "backend": resolve_backend(backend, run.gaussians.means.device),
-        "colour_pixels": COLOUR_MASK_RULE,
-        "depth": DEPTH_RULE,
-        "true_depth": TRUE_DEPTH_RULE if surface is not None else None,
-        "lpips": "AlexNet v0.1 (local weights)" if lpips_found else LPIPS_NOT_AVAILABLE,
-        "groups": {key: summarise_group(items) for key, items in group_records(records).items()},
-        "views": records,
-        "unreadable_views": unreadable,
-        "heldout_note": heldout_note,
-    }
+    return RenderingEvaluation(
+        protocol=_rendering_protocol(every, resolution_scale),
+        heldout_localization=heldout_localization_rule(localize_iters) if heldout is not None else None,
+        every=every,
+        resolution_scale=resolution_scale,
+        backend=resolve_backend(backend, run.gaussians.means.device),
+        colour_pixels=COLOUR_MASK_RULE,
+        depth=DEPTH_RULE,
+        true_depth=TRUE_DEPTH_RULE if surface is not None else None,
+        lpips="AlexNet v0.1 (local weights)" if lpips_found else LPIPS_NOT_AVAILABLE,
+        views=records,
+        unreadable_views=unreadable,
+        heldout_note=heldout_note,
+    )
 
 
 def evaluate_run(
@@ -625,9 +558,10 @@ def evaluate_run(
     resolution_scale: float = 1.0,
     localize_iters: int = LOCALIZE_ITERS,
     write_metrics: bool = True,
-) -> dict:
+) -> RunEvaluation:
     """Evaluates a finished run against its dataset (see the module docstring) and, unless
-    ``write_metrics`` is false, merges the result into the run's ``metrics.json`` as ``"evaluation"``.
+    ``write_metrics`` is false, writes the result into the run's ``metrics.json`` as ``"evaluation"``
+    (the run's own sections kept; see :meth:`mgslam.io.run_dir.RunDirectory.write_evaluation`).
 
     Args:
         run_dir: the run folder (``trajectory.txt``, ``keyframes.txt``, ``map.ply``).
@@ -641,13 +575,10 @@ def evaluate_run(
             (0: held-out views only at the aligned ground-truth pose).
 
     Returns:
-        JSON-ready dict: ``protocol``, ``dataset``, ``run`` (poses, keyframes, Gaussians, map.ply
-        size), ``trajectory`` (:meth:`TrajectoryEvaluation.to_dict`, or None) and
-        ``trajectory_note``, ``rendering`` (:func:`evaluate_rendering`: ``protocol``, ``every``,
-        ``backend``, ``groups`` (:func:`summarise_group` per :data:`VIEW_GROUPS` key), ``views``
-        (one record per rendered view), ``unreadable_views`` (frames that could not be read),
-        ``heldout_note``; None for a run without ``map.ply``) and
-        ``rendering_note``, ``elapsed_s``.
+        :class:`~mgslam.eval.run_results.RunEvaluation`: dataset, run (poses, keyframes, Gaussians,
+        map.ply size, whether the run is partial), trajectory (or None and why), rendering
+        (:func:`evaluate_rendering`; None for a run without ``map.ply``, and why), the sections of
+        :data:`SECTION_EVALUATORS`, the time taken.
 
     Raises:
         DatasetError: a run file or a frame is missing or malformed.
@@ -678,30 +609,36 @@ def evaluate_run(
             resolution_scale=resolution_scale,
             localize_iters=localize_iters,
         )
-    evaluation = {
-        "protocol": EVALUATION_PROTOCOL,
-        "dataset": {
-            "path": str(sequence.path),
-            "name": sequence.name,
-            "format": sequence.format_name,
-            "n_frames": len(sequence),
-            "n_heldout": len(heldout_sequence(sequence) or ()),
-            "camera": sequence.camera.to_dict(),
-        },
-        "run": {
-            "path": str(run.root),
-            "n_poses": len(run.timestamps_s),
-            "n_keyframes": len(run.keyframe_timestamps_s),
-            "n_gaussians": n_gaussians,
-            "map_ply_mb": run.map_ply_bytes / 1e6 if has_map else None,
-        },
-        "trajectory": None if trajectory is None else trajectory.to_dict(),
-        "trajectory_note": trajectory_note,
-        "rendering": rendering,
-        "rendering_note": rendering_note,
-        "elapsed_s": time.perf_counter() - start,
-    }
-    logger.info("evaluated %s in %.1f s", run.root, evaluation["elapsed_s"])
+    heldout = heldout_sequence(sequence)
+    evaluation = RunEvaluation(
+        protocol=EVALUATION_PROTOCOL,
+        dataset=DatasetInfo(
+            path=str(sequence.path),
+            name=sequence.name,
+            format=sequence.format_name,
+            n_frames=len(sequence),
+            n_heldout=len(heldout) if heldout is not None else 0,
+            camera=sequence.camera.to_dict(),
+        ),
+        run=RunInfo(
+            path=str(run.root),
+            n_poses=len(run.timestamps_s),
+            n_keyframes=len(run.keyframe_timestamps_s),
+            n_gaussians=n_gaussians,
+            map_ply_mb=run.map_ply_bytes / 1e6 if has_map else None,
+            completeness=RunDirectory(run.root, create=False).completeness(),
+        ),
+        trajectory=trajectory,
+        trajectory_note=trajectory_note,
+        rendering=rendering,
+        rendering_note=rendering_note,
+        elapsed_s=0.0,
+    )
+    evaluation.sections = [s for s in (evaluate(run, sequence) for evaluate in SECTION_EVALUATORS) if s]
+    evaluation.elapsed_s = time.perf_counter() - start
+    if evaluation.run.partial:
+        logger.warning("%s: %s", run.root, evaluation.partial_note)
+    logger.info("evaluated %s in %.1f s", run.root, evaluation.elapsed_s)
     if write_metrics:
-        RunDirectory(run.root).write_metrics({"evaluation": evaluation})
+        RunDirectory(run.root, create=False).write_evaluation(evaluation.to_dict())
     return evaluation

@@ -1,84 +1,119 @@
-"""Checkpoints of a run: the mapper state and how many mapping messages it contains.
+"""The checkpoint of a run: the mapper state, how many mapping messages it contains, the stages done.
 
-Written atomically (``torch.save`` to a temporary file, then rename), so a kill at any moment
-leaves the previous checkpoint or the new one.
+Everything is one file, ``checkpoint/checkpoint.npz`` (:mod:`mgslam.io.checkpoint_file`: plain
+arrays and a JSON header, versioned, never a pickle), written atomically, so a kill at any moment
+leaves the previous checkpoint or the new one, and the message count always belongs to the mapper
+state beside it. The header's ``meta``:
+
+- ``n_messages``: mapping messages the saved mapper state contains;
+- ``stages_done``: names of the finished stages of :mod:`mgslam.pipeline.stages`, in order;
+- ``complete``: the run wrote its final outputs;
+- ``config_yaml``: the run's configuration (a resume must use the same);
+- ``run_metrics``: the run's own metrics.json sections (:class:`mgslam.io.run_dir.RunDirectory`
+  rebuilds a corrupt metrics.json from them); ``refine_stats``: the refinement's figures.
 """
 
 from __future__ import annotations
 
 import contextlib
-import io
-import json
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
 
 from mgslam.config import dump_yaml
 from mgslam.config.slam import SlamConfig
-from mgslam.errors import ConfigError, MgslamError
-from mgslam.utils.atomic import atomic_write_bytes, atomic_write_text
+from mgslam.errors import ConfigError
+from mgslam.io.checkpoint_file import (
+    read_checkpoint,
+    refuse_legacy_checkpoint,
+    rewrite_checkpoint_meta,
+    write_checkpoint,
+)
 
 logger = logging.getLogger(__name__)
 
 
 @dataclass
 class CheckpointState:
-    """What :meth:`Checkpoint.load` restores."""
+    """What :meth:`Checkpoint.load` restores (see the module docstring for the fields)."""
 
-    n_messages: int
-    mapper_state: dict | None
+    n_messages: int = 0
+    mapper_state: dict | None = None
+    stages_done: list[str] = field(default_factory=list)
+    complete: bool = False
+    run_metrics: dict | None = None
+    refine_stats: dict = field(default_factory=dict)
+
+    def meta(self, config: SlamConfig) -> dict:
+        return {
+            "n_messages": int(self.n_messages),
+            "stages_done": list(self.stages_done),
+            "complete": bool(self.complete),
+            "config_yaml": dump_yaml(config),
+            "run_metrics": self.run_metrics,
+            "refine_stats": self.refine_stats,
+        }
+
+
+def _tensor(array):
+    return torch.from_numpy(array.copy())
 
 
 class Checkpoint:
-    """``checkpoint/``: ``state.json`` (message count, config) and ``mapper.pt``."""
+    """``checkpoint/checkpoint.npz`` of one run (see the module docstring).
 
-    def __init__(self, root: Path) -> None:
+    Args:
+        root: the ``checkpoint/`` folder.
+        config: the run's configuration, saved with every write and checked on load.
+    """
+
+    def __init__(self, root: Path, config: SlamConfig) -> None:
         self.root = Path(root)
+        self.config = config
 
     @property
-    def state_path(self) -> Path:
-        return self.root / "state.json"
-
-    @property
-    def mapper_path(self) -> Path:
-        return self.root / "mapper.pt"
+    def path(self) -> Path:
+        return self.root / "checkpoint.npz"
 
     def clear(self) -> None:
-        for path in (self.state_path, self.mapper_path):
-            with contextlib.suppress(FileNotFoundError):
-                path.unlink()
+        with contextlib.suppress(FileNotFoundError):
+            self.path.unlink()
 
-    def save(self, n_messages: int, mapper_state: dict | None, config: SlamConfig | None = None) -> None:
-        """Writes the mapper state first, then the state file that points at it."""
-        if mapper_state is not None:
-            buffer = io.BytesIO()
-            torch.save(mapper_state, buffer)
-            atomic_write_bytes(self.mapper_path, buffer.getvalue())
-        state = {"n_messages": int(n_messages), "has_mapper": mapper_state is not None}
-        if config is not None:
-            state["config_yaml"] = dump_yaml(config)
-        atomic_write_text(self.state_path, json.dumps(state, indent=2) + "\n")
+    def save(self, state: CheckpointState) -> None:
+        """Writes ``state`` with its mapper state (the one file, atomically)."""
+        write_checkpoint(self.path, state.meta(self.config), state.mapper_state)
 
-    def load(self, config: SlamConfig) -> CheckpointState | None:
-        """The saved state, or None when there is none; the config must be the one saved."""
-        if not self.state_path.is_file():
+    def save_meta(self, state: CheckpointState) -> None:
+        """Writes ``state``'s header and keeps the mapper state already in the file."""
+        if self.path.is_file():
+            rewrite_checkpoint_meta(self.path, state.meta(self.config))
+        else:
+            self.save(state)
+
+    def load(self) -> CheckpointState | None:
+        """The saved state, or None when there is none.
+
+        Raises:
+            CheckpointError: the file is corrupt, of another version, or of the old pickle kind.
+            ConfigError: the checkpoint was written with another configuration.
+        """
+        refuse_legacy_checkpoint(self.root)
+        if not self.path.is_file():
             return None
-        try:
-            state = json.loads(self.state_path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise MgslamError(f"{self.state_path}: checkpoint state is not valid JSON ({exc})") from exc
-        saved_yaml = state.get("config_yaml")
-        if saved_yaml is not None and saved_yaml != dump_yaml(config):
+        data = read_checkpoint(self.path, tensor_from_array=_tensor)
+        meta = data.meta
+        if meta.get("config_yaml") != dump_yaml(self.config):
             raise ConfigError(
-                f"{self.state_path}: the run was started with another configuration; resume with "
+                f"{self.path}: the run was started with another configuration; resume with "
                 f"--config {self.root.parent / 'config.yaml'}"
             )
-        mapper_state = None
-        if state.get("has_mapper"):
-            try:
-                mapper_state = torch.load(self.mapper_path, weights_only=False)
-            except (OSError, RuntimeError, EOFError) as exc:
-                raise MgslamError(f"{self.mapper_path}: cannot read the mapper checkpoint ({exc})") from exc
-        return CheckpointState(n_messages=int(state["n_messages"]), mapper_state=mapper_state)
+        return CheckpointState(
+            n_messages=int(meta["n_messages"]),
+            mapper_state=data.tree,
+            stages_done=list(meta.get("stages_done", [])),
+            complete=bool(meta.get("complete", False)),
+            run_metrics=meta.get("run_metrics"),
+            refine_stats=dict(meta.get("refine_stats") or {}),
+        )

@@ -1,8 +1,10 @@
 """SlamSystem: tracking in the caller's thread, Gaussian mapping in a worker thread, outputs, resume.
 
-Resume works by determinism: in ``offline`` mode tracking is re-run from the first frame (it is
-fast) and regenerates the same keyframe messages, while the mapper's state is restored from the
-last checkpoint and the messages it already contains are skipped.
+A run is the ordered stages of :mod:`mgslam.pipeline.stages` (:meth:`SlamSystem.stages`), each
+marked done in the one-file checkpoint (:mod:`mgslam.pipeline.checkpoint`). Resume works by
+determinism: in ``offline`` mode tracking is re-run from the first frame (it is fast) and
+regenerates the same keyframe messages, while the mapper's state is restored from the checkpoint
+and the messages it already contains are skipped; finished stages are not run again.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,11 +24,13 @@ from mgslam.datasets.base import Sequence
 from mgslam.errors import DatasetError, MgslamError
 from mgslam.io.run_dir import RunDirectory
 from mgslam.mapping import Mapper
-from mgslam.pipeline.checkpoint import Checkpoint
+from mgslam.pipeline.checkpoint import Checkpoint, CheckpointState
 from mgslam.pipeline.mapping_frames import MappingFrames
 from mgslam.pipeline.mapping_worker import MappingWorker
 from mgslam.pipeline.messages import NewKeyframe, PosesUpdated
 from mgslam.pipeline.progress import RunProgress
+from mgslam.pipeline.realtime_stats import RealtimeStats
+from mgslam.pipeline.stages import Stage, stages_to_run
 from mgslam.tracking import STATE_LOST, Tracker, TrackResult
 from mgslam.types import Frame
 from mgslam.utils.atomic import atomic_write_text
@@ -40,7 +45,7 @@ MEMORY_EVERY_FRAMES = 50
 
 @dataclass
 class RunSummary:
-    """What a run did; also written to metrics.json."""
+    """What a run did; also written to metrics.json (``run``; the real-time figures: ``realtime``)."""
 
     n_frames: int
     n_keyframes: int
@@ -51,15 +56,19 @@ class RunSummary:
     wall_s: float
     tracking_fps: float
     resumed_messages: int
+    mode: str = "offline"
+    realtime_line: str = ""
 
     def line(self) -> str:
-        """One human-readable line: frames, keyframes, mapped frames, losses, map size, speed."""
-        return (
+        """One human-readable line: frames, keyframes, mapped frames, losses, map size, speed (in
+        realtime mode, whether tracking kept up with the sensor)."""
+        text = (
             f"{self.n_frames} frames, {self.n_keyframes} keyframes "
             f"(+{self.n_mapping_frames} mapping frames), {self.n_lost} lost, {self.n_skipped} skipped, "
             f"{self.n_gaussians} Gaussians; "
             f"tracking {self.tracking_fps:.1f} FPS; {self.wall_s:.0f} s"
         )
+        return f"{text}; {self.realtime_line}" if self.mode == "realtime" and self.realtime_line else text
 
 
 class SlamSystem:
@@ -75,7 +84,7 @@ class SlamSystem:
         self.sequence = sequence
         self.config = config
         self.run_dir = run_dir
-        self.checkpoint = Checkpoint(run_dir.checkpoint_dir)
+        self.checkpoint = Checkpoint(run_dir.checkpoint_dir, config)
         self.frame_indices = self._frame_indices()
         tracking_config = dataclasses.replace(config.tracking, offline=config.mode == "offline")
         self.tracker = Tracker(sequence.camera, tracking_config)
@@ -88,62 +97,158 @@ class SlamSystem:
         self._skipped: list[tuple[int, float]] = []
         self._tracking_s = 0.0
         self._memory: list[dict] = []
+        self._state = CheckpointState()
+        self._restored_messages = 0
+        self._worker: MappingWorker | None = None
+        self._stage = ""
+        self._start = 0.0
+        self._summary: RunSummary | None = None
+        self._realtime = RealtimeStats([self.sequence.timestamps[i] for i in self.frame_indices])
+        #: Names of the stages the last :meth:`run` ran (empty: the run was already complete).
+        self.stages_run: list[str] = []
 
     def _frame_indices(self) -> list[int]:
         indices = list(range(0, len(self.sequence), self.config.frame_stride))
         return indices[: self.config.max_frames] if self.config.max_frames else indices
 
     # ------------------------------------------------------------------------------------ run
-    def run(self, *, resume: bool = False, show_progress: bool = True) -> RunSummary:
-        """Tracks every frame, maps every keyframe, refines, and writes the outputs.
+    def stages(self, evaluate: Callable[[], None] | None = None) -> list[Stage]:
+        """The run's stages in order (:mod:`mgslam.pipeline.stages`); ``evaluate`` adds the last."""
+        stages = [
+            Stage("mapping", self._track_and_map, replayed=True),
+            Stage("refinement", self._refine),
+            Stage("outputs", self._final_outputs, needs_replay=True),
+        ]
+        if evaluate is not None:
+            stages.append(Stage("evaluation", evaluate))
+        return stages
+
+    def run(
+        self,
+        *,
+        resume: bool = False,
+        show_progress: bool = True,
+        evaluate: Callable[[], None] | None = None,
+    ) -> RunSummary:
+        """Runs the stages that are not done: tracks every frame, maps every keyframe, refines,
+        writes the outputs, then calls ``evaluate`` (the evaluation stage) when given.
+
+        With ``resume``, continues from the checkpoint; a run whose stages are all done is left
+        untouched (:attr:`stages_run` is empty) and its summary read back.
 
         Raises:
             KeyboardInterrupt: after writing consistent partial outputs and a checkpoint.
         """
         torch.manual_seed(self.config.seed)
         np.random.seed(self.config.seed)
-        skip = self._restore(resume)
+        self._restore(resume)
+        self._show_progress = show_progress
+        todo = stages_to_run(self.stages(evaluate), self._state.stages_done)
+        self.stages_run = [stage.name for stage in todo]
+        if not todo:
+            logger.info("%s: every stage is done; nothing to resume", self.run_dir.root)
+            return self._saved_summary()
         atomic_write_text(self.run_dir.config, dump_yaml(self.config))
-        worker = self._start_worker(skip)
-        progress = RunProgress(len(self.frame_indices), enabled=show_progress)
-        start = time.perf_counter()
+        self._start = time.perf_counter()
+        try:
+            for stage in todo:
+                self._stage = stage.name
+                stage.run()
+                self._mark_done(stage.name)
+        except KeyboardInterrupt:
+            logger.warning("interrupted during %s: writing partial outputs and a checkpoint", self._stage)
+            self._on_interrupt()
+            raise
+        return self._summary if self._summary is not None else self._saved_summary()
+
+    def _restore(self, resume: bool) -> None:
+        if not resume:
+            self.checkpoint.clear()
+            return
+        if self.config.mode != "offline":
+            raise MgslamError("--resume needs mode offline (realtime runs are not deterministic)")
+        state = self.checkpoint.load()
+        if state is None:
+            logger.warning("no checkpoint in %s: starting from the first frame", self.checkpoint.root)
+            return
+        if self.mapper is not None and state.mapper_state is not None:
+            self.mapper.load_state_dict(state.mapper_state)
+        logger.info(
+            "resuming: %d mapping messages restored, stages done: %s",
+            state.n_messages, ", ".join(state.stages_done) or "none",
+        )
+        self._state = state
+        self._restored_messages = state.n_messages
+
+    def _mark_done(self, name: str) -> None:
+        """Adds ``name`` to the checkpoint's stages, with the mapper state where it changed."""
+        if name in self._state.stages_done:
+            return  # a replayed stage
+        self._state.stages_done.append(name)
+        if name in ("mapping", "refinement") and self.mapper is not None:
+            if name == "mapping":
+                self._state.n_messages = self._worker.n_done
+            self._state.mapper_state = self.mapper.state_dict()
+            self.checkpoint.save(self._state)
+            self._state.mapper_state = None  # the file holds it; do not keep a second copy
+        else:
+            self.checkpoint.save_meta(self._state)
+
+    def _saved_summary(self) -> RunSummary:
+        run = (self._state.run_metrics or {}).get("run", {})
+        names = {f.name for f in dataclasses.fields(RunSummary)}
+        return RunSummary(**{k: v for k, v in run.items() if k in names})
+
+    # --------------------------------------------------------------------------------- stages
+    def _track_and_map(self) -> None:
+        """Stage ``mapping``: every frame tracked, every mapping message processed."""
+        self._worker = self._start_worker(self._restored_messages)
+        progress = RunProgress(len(self.frame_indices), enabled=self._show_progress)
         try:
             for index in self.frame_indices:
-                self._step(index, worker, progress)
+                self._realtime.frame_started()
+                self._step(index, self._worker, progress)
+                self._realtime.frame_done(self._worker.backlog if self._worker is not None else 0)
             self.tracker.wait_for_mapping()
-            self._send_pose_updates(worker)
-            if worker is not None:
+            self._send_pose_updates(self._worker)
+            if self._worker is not None:
                 progress.note("finishing mapping")
-                worker.finish()
-                progress.note("final refinement")
-                refine_stats = self.mapper.refine()
-            else:
-                refine_stats = {}
-        except KeyboardInterrupt:
-            logger.warning("interrupted: writing partial outputs and a checkpoint")
-            if worker is not None:
-                worker.abort()
-            self._write_outputs(worker, {}, time.perf_counter() - start, skip, final=False)
-            raise
+                self._worker.finish()
         finally:
             progress.close()
             self.tracker.close()
-        return self._write_outputs(worker, refine_stats, time.perf_counter() - start, skip, final=True)
 
-    def _restore(self, resume: bool) -> int:
-        if not resume:
-            self.checkpoint.clear()
-            return 0
-        if self.config.mode != "offline":
-            raise MgslamError("--resume needs mode offline (realtime runs are not deterministic)")
-        state = self.checkpoint.load(self.config)
-        if state is None:
-            logger.warning("no checkpoint in %s: starting from the first frame", self.checkpoint.root)
-            return 0
-        if self.mapper is not None and state.mapper_state is not None:
-            self.mapper.load_state_dict(state.mapper_state)
-        logger.info("resuming: %d mapping messages restored from the checkpoint", state.n_messages)
-        return state.n_messages
+    def _refine(self) -> None:
+        """Stage ``refinement``: the mapper's final refinement (nothing without a map)."""
+        if self.mapper is not None:
+            logger.info("final refinement")
+            self._state.refine_stats = self.mapper.refine()
+
+    def _final_outputs(self) -> None:
+        """Stage ``outputs``: the trajectory, keyframes, map and the run's metrics; the run is complete."""
+        self._summary, metrics = self._write_outputs(final=True)
+        self._state.run_metrics = metrics
+        self._state.complete = True
+
+    def _on_interrupt(self) -> None:
+        """Ctrl-C: partial outputs, and a checkpoint where the mapper has more than the saved one
+        (never of a part-refined map: the refinement restarts from the checkpoint before it)."""
+        if self._stage not in ("mapping", "refinement"):
+            return  # later stages redo their work on resume; their outputs are written atomically
+        mapping = self._stage == "mapping"
+        if mapping and self._worker is not None:
+            self._worker.abort()
+        _, metrics = self._write_outputs(final=False)
+        self._state.run_metrics = metrics
+        worker = self._worker
+        progressed = worker is not None and worker.n_done > self._restored_messages
+        if mapping and self.mapper is not None and progressed:
+            self._state.n_messages = self._worker.n_done
+            self._state.mapper_state = self.mapper.state_dict()
+            self.checkpoint.save(self._state)
+            self._state.mapper_state = None
+        else:
+            self.checkpoint.save_meta(self._state)
 
     def _start_worker(self, skip: int) -> MappingWorker | None:
         if self.mapper is None:
@@ -151,7 +256,9 @@ class SlamSystem:
 
         def on_keyframe_mapped(n_done: int, stats: dict) -> None:
             if len(worker.keyframe_stats) % self.config.checkpoint_every_keyframes == 0:
-                self.checkpoint.save(n_done, self.mapper.state_dict(), self.config)
+                state = dataclasses.replace(self._state, n_messages=n_done)
+                state.mapper_state = self.mapper.state_dict()
+                self.checkpoint.save(state)
 
         worker = MappingWorker(
             self.mapper,
@@ -225,9 +332,10 @@ class SlamSystem:
             out_poses.append(last)
         return np.array([r[0] for r in rows]), np.stack(out_poses), [r[2] for r in rows]
 
-    def _write_outputs(
-        self, worker: MappingWorker | None, refine_stats: dict, wall_s: float, skip: int, *, final: bool
-    ) -> RunSummary:
+    def _write_outputs(self, *, final: bool) -> tuple[RunSummary, dict]:
+        """Writes the trajectory, keyframes, map and the run's metrics; returns the summary and
+        the metrics (the run's own sections of metrics.json)."""
+        worker = self._worker
         stamps, poses, states = self._trajectory()
         self.run_dir.write_trajectory(stamps, poses, states)
         keyframes = self.tracker.keyframes()
@@ -243,10 +351,9 @@ class SlamSystem:
         if self.mapper is not None:
             self.mapper.save_ply(self.run_dir.map_ply)
             n_gaussians = len(self.mapper.gaussian_map)
-            if worker is not None:
-                self.checkpoint.save(worker.n_done, self.mapper.state_dict(), self.config)
         timings = self.tracker.timing_summary()
         n_tracked = sum(1 for s in states if s != STATE_SKIPPED)
+        realtime = self._realtime.summary()
         summary = RunSummary(
             n_frames=len(states),
             n_keyframes=len(keyframes),
@@ -254,12 +361,15 @@ class SlamSystem:
             n_lost=sum(1 for s in states if s == STATE_LOST),
             n_skipped=len(self._skipped),
             n_gaussians=n_gaussians,
-            wall_s=wall_s,
+            wall_s=time.perf_counter() - self._start,
             tracking_fps=n_tracked / self._tracking_s if self._tracking_s > 0 else float("nan"),
-            resumed_messages=skip,
+            resumed_messages=self._restored_messages,
+            mode=self.config.mode,
+            realtime_line=realtime.line(),
         )
         metrics = {
             "run": dataclasses.asdict(summary) | {"complete": final, "dataset": str(self.sequence.path)},
+            "realtime": realtime.to_dict(),
             "timings_ms": {"tracking": timings},
             "memory": {
                 "peak_rss_mb": peak_resident_bytes() / 2**20,
@@ -275,10 +385,10 @@ class SlamSystem:
                 "keyframes_mapped": len(kf_stats),
                 "ms_per_keyframe": _mean([s["wall_ms"] for s in kf_stats]),
                 "ms_per_iter": _mean([s.get("ms_per_iter", float("nan")) for s in kf_stats]),
-                "refine": refine_stats,
+                "refine": self._state.refine_stats,
             }
-        self.run_dir.write_metrics(metrics)
-        return summary
+        self.run_dir.write_run_metrics(metrics)
+        return summary, metrics
 
 
 def _mean(values: list[float]) -> float:

@@ -1,6 +1,9 @@
 """Atomic writes: a file is written beside its target, then renamed over it.
 
-A crash or Ctrl-C leaves either the old file or the new one, never half of one.
+A crash or Ctrl-C leaves either the old file or the new one, never half of one. The file gets the
+permissions an ordinary ``open()`` would give it (``0o666`` less the umask), not the private
+``0o600`` of a temporary file, so every output of a run has the same mode; the rename replaces a
+symbolic link at ``path`` instead of writing through it.
 """
 
 from __future__ import annotations
@@ -10,6 +13,21 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+
+
+def _process_umask() -> int:
+    """The umask, read without changing it where Linux says it (``/proc/self/status``)."""
+    with contextlib.suppress(OSError, ValueError):
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    mask = os.umask(0o022)  # elsewhere: read it by setting it, and put it back at once
+    os.umask(mask)
+    return mask
+
+
+#: Mode of every file written here: what ``open()`` gives a new file.
+FILE_MODE = 0o666 & ~_process_umask()
 
 
 @contextlib.contextmanager
@@ -25,6 +43,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kwargs) -> Ite
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
+        os.fchmod(fd, FILE_MODE)
         with os.fdopen(fd, mode, **open_kwargs) as handle:
             yield handle
             handle.flush()

@@ -9,9 +9,11 @@ from tests.unit.eval.tiny_run import write_dataset, write_run
 
 from mgslam.datasets import open_sequence
 from mgslam.errors import EvaluationError
+from mgslam.eval.image import ImageMetrics
 from mgslam.eval.protocol import EVALUATION_PROTOCOL
 from mgslam.eval.report import choose_views, write_report
 from mgslam.eval.run_evaluation import evaluate_run
+from mgslam.eval.run_results import ViewRecord
 
 VOID = {"meta", "img", "br", "hr", "link", "input"}
 
@@ -121,9 +123,10 @@ def test_report_states_the_protocol_summary_tables_and_timings(report):
         "PSNR per keyframe",
     ):
         assert needle in text, needle
-    ate_cm = evaluation["trajectory"]["ate_m"]["rmse"] * 100
+    ate_cm = evaluation.trajectory.ate.stats.rmse * 100
     assert f"{ate_cm:.3f}" in text
-    assert f"{evaluation['rendering']['groups']['training_views']['psnr_db']:.2f}" in text
+    assert f"{evaluation.rendering.groups['training_views'].psnr_db:.2f}" in text
+    assert "PARTIAL" not in text and "run state complete" in text
 
 
 def test_report_is_written_atomically_and_can_read_the_evaluation_from_metrics(evaluated, report):
@@ -167,7 +170,7 @@ def test_report_needs_an_evaluation(tmp_path, evaluated):
 
 def test_choose_views_takes_worst_median_best_and_a_heldout_view():
     def record(i, psnr, kind="non_keyframe", sampled=True):
-        return {"frame_index": i, "kind": kind, "sampled": sampled, "psnr_db": psnr}
+        return ViewRecord(i, 0.0, kind, sampled, ImageMetrics(psnr_db=float(psnr), ssim=1.0))
 
     records = [
         record(0, 30.0),
@@ -178,7 +181,7 @@ def test_choose_views_takes_worst_median_best_and_a_heldout_view():
         record(1, 27.0, "heldout", False),
     ]
     chosen = choose_views(records)
-    assert [(r["kind"], r["frame_index"]) for _, r in chosen] == [
+    assert [(r.kind, r.frame_index) for _, r in chosen] == [
         ("non_keyframe", 10),
         ("non_keyframe", 0),
         ("keyframe", 5),

@@ -137,7 +137,7 @@ def write_run(
     )
     write_gaussian_ply(run.map_ply, arrays)
     timing = {"count": 12, "mean_ms": 21.5, "median_ms": 20.0, "p95_ms": 30.1, "total_ms": 258.0}
-    run.write_metrics(  # the shape SlamSystem writes
+    run.write_run_metrics(  # the shape SlamSystem writes
         {
             "run": {
                 "n_frames": N_FRAMES,
