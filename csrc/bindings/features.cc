@@ -1,9 +1,10 @@
-// Bindings of csrc/features: LBD line descriptors, line segment fusion.
+// Bindings of csrc/features: LBD line descriptors, line segment fusion, vocabulary lookup.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 
 #include "features/fusion.h"
 #include "features/lbd.h"
+#include "features/vocabulary.h"
 
 namespace nb = nanobind;
 
@@ -15,6 +16,9 @@ using Floats = nb::ndarray<float, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 using Bytes = nb::ndarray<uint8_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 using Flags = nb::ndarray<bool, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using SegmentsOut = nb::ndarray<float, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+using CInt1 = nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using Int1 = nb::ndarray<int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using CBytes = nb::ndarray<const uint8_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 
 }  // namespace
 
@@ -55,4 +59,32 @@ void bind_features(nb::module_& m) {
       nb::arg("max_overlap_px"), nb::arg("max_rounds"), nb::arg("out"),
       "Fuses N x 4 float32 segments into the first rows of a caller-allocated N x 4 float32 array; "
       "returns how many rows it wrote.");
+  m.def(
+      "vocabulary_lookup",
+      [](CBytes node_desc, CInt1 first_child, CInt1 n_children, CInt1 node_word, CBytes desc, int level,
+         int n_threads, Int1 words, Int1 node_at_level) {
+        const int64_t m_nodes = node_desc.shape(0), n = desc.shape(0);
+        if (node_desc.shape(1) != 32 || desc.shape(1) != 32)
+          throw nb::value_error("vocabulary_lookup: descriptors must be N x 32 uint8");
+        if (m_nodes < 1 || first_child.shape(0) != m_nodes || n_children.shape(0) != m_nodes ||
+            node_word.shape(0) != m_nodes)
+          throw nb::value_error("vocabulary_lookup: the tree arrays must all have one row per node");
+        if (words.shape(0) != n || node_at_level.shape(0) != n)
+          throw nb::value_error("vocabulary_lookup: outputs must have one entry per descriptor");
+        // The descent trusts the tree: every child range must lie after its parent, inside the tree.
+        for (int64_t i = 0; i < m_nodes; ++i) {
+          const int32_t f = first_child(i), c = n_children(i);
+          if (f >= 0 && !(f > i && c >= 1 && f + static_cast<int64_t>(c) <= m_nodes))
+            throw nb::value_error("vocabulary_lookup: a node's children lie outside the tree");
+          if (f < 0 && node_word(i) < 0) throw nb::value_error("vocabulary_lookup: a leaf has no word");
+        }
+        const mgslam::vocabulary::Tree tree{node_desc.data(), first_child.data(), n_children.data(),
+                                            node_word.data(), m_nodes};
+        nb::gil_scoped_release release;
+        mgslam::vocabulary::lookup(tree, desc.data(), n, level, n_threads, words.data(), node_at_level.data());
+      },
+      nb::arg("node_desc"), nb::arg("first_child"), nb::arg("n_children"), nb::arg("node_word"),
+      nb::arg("descriptors"), nb::arg("level"), nb::arg("n_threads"), nb::arg("words"), nb::arg("node_at_level"),
+      "Words (and the node at tree level `level`) of N x 32 uint8 descriptors in a breadth-first "
+      "vocabulary tree, written into caller-allocated int32 arrays.");
 }

@@ -14,6 +14,7 @@ void bind_optim(nb::module_& m);
 void bind_raster(nb::module_& m);
 void bind_synth(nb::module_& m);
 void bind_features(nb::module_& m);
+void bind_pose_graph(nb::module_& m);
 namespace mgslam::raster { std::string simd_path(); }
 
 static std::map<std::string, std::string> build_info() {
@@ -41,4 +42,5 @@ NB_MODULE(_core, m) {
   bind_raster(m);
   bind_synth(m);
   bind_features(m);
+  bind_pose_graph(m);
 }

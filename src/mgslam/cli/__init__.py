@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "mgslam.cli.eval",
     "mgslam.cli.info",
     "mgslam.cli.synth",
+    "mgslam.cli.vocab",
     "mgslam.cli.demo",
 )
 

@@ -1,0 +1,48 @@
+// Vocabulary tree lookup: one descent per descriptor, popcount Hamming distances.
+#include "features/vocabulary.h"
+
+#include <cstring>
+
+namespace mgslam::vocabulary {
+namespace {
+
+inline int hamming256(const uint8_t* a, const uint8_t* b) {
+  uint64_t x[4], y[4];
+  std::memcpy(x, a, 32);
+  std::memcpy(y, b, 32);
+  return __builtin_popcountll(x[0] ^ y[0]) + __builtin_popcountll(x[1] ^ y[1]) +
+         __builtin_popcountll(x[2] ^ y[2]) + __builtin_popcountll(x[3] ^ y[3]);
+}
+
+}  // namespace
+
+void lookup(const Tree& tree, const uint8_t* desc, int64_t n, int level, int n_threads, int32_t* words,
+            int32_t* node_at_level) {
+#pragma omp parallel for schedule(static) num_threads(n_threads) if (n > 256 && n_threads > 1)
+  for (int64_t i = 0; i < n; ++i) {
+    const uint8_t* d = desc + 32 * i;
+    int32_t node = 0;
+    int depth = 0;
+    int32_t at_level = 0;
+    while (tree.first_child[node] >= 0) {
+      const int32_t first = tree.first_child[node];
+      const int32_t count = tree.n_children[node];
+      int32_t best = first;
+      int best_dist = 257;
+      for (int32_t c = first; c < first + count; ++c) {
+        const int dist = hamming256(d, tree.node_desc + 32 * static_cast<int64_t>(c));
+        if (dist < best_dist) {
+          best_dist = dist;
+          best = c;
+        }
+      }
+      node = best;
+      ++depth;
+      if (depth <= level) at_level = node;
+    }
+    words[i] = tree.node_word[node];
+    if (node_at_level) node_at_level[i] = at_level;
+  }
+}
+
+}  // namespace mgslam::vocabulary

@@ -1,0 +1,26 @@
+// Bag-of-words vocabulary tree lookup over 256-bit binary descriptors (ORB).
+#pragma once
+
+#include <cstdint>
+
+namespace mgslam::vocabulary {
+
+// The tree in breadth-first order, node 0 the root: node i's children are the nodes
+// first_child[i] .. first_child[i] + n_children[i] - 1 (first_child[i] = -1 for a leaf), each with
+// a 32-byte descriptor in node_desc; a leaf's word is node_word[i].
+struct Tree {
+  const uint8_t* node_desc;
+  const int32_t* first_child;
+  const int32_t* n_children;
+  const int32_t* node_word;
+  int64_t n_nodes;
+};
+
+// For each of the n descriptors (n x 32 bytes), descends from the root to the child with the
+// smallest Hamming distance (ties: the lower node index) and writes the leaf's word; also writes
+// the node it passed at tree level `level` (1 = the root's children) into node_at_level when it is
+// not null (the leaf when the leaf is shallower). Parallel over descriptors with n_threads threads.
+void lookup(const Tree& tree, const uint8_t* desc, int64_t n, int level, int n_threads, int32_t* words,
+            int32_t* node_at_level);
+
+}  // namespace mgslam::vocabulary
