@@ -223,7 +223,7 @@ class GaussianMap:
         """Moves the Gaussians anchored to ``kf_id`` by a rigid world transform; returns how many.
 
         Means become ``R @ mean + t`` and rotations ``q(R) ⊗ q`` (computed in float64); nothing
-        else changes. Used when bundle adjustment or loop closure moves the keyframe:
+        else changes. Used when bundle adjustment moves the keyframe:
         ``world_new_from_world_old = world_from_cam_new @ inv(world_from_cam_old)``.
         """
         delta = np.asarray(world_new_from_world_old, dtype=np.float64)

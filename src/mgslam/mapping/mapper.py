@@ -257,7 +257,7 @@ class Mapper:
         """Moves each updated keyframe and the Gaussians anchored to it; returns Gaussians moved.
 
         Args:
-            updates: ``{kf_id: new world_from_cam}`` (4×4, metres) after BA or loop closure;
+            updates: ``{kf_id: new world_from_cam}`` (4×4, metres) after bundle adjustment;
                 unknown ids are ignored with a warning.
         """
         moved = 0

@@ -5,8 +5,8 @@ depth-coverage keyframe trigger in the tracker doubled the ATE: 2.3 -> 4.4 cm). 
 ORB-SLAM's policy, and :class:`MappingFrames` picks extra *mapping frames*: a tracked frame whose
 view the last mapped frames saw less than ``min_seen_fraction`` of (:class:`ViewCoverage`). Such a
 frame is not bundle-adjusted; it is anchored to the latest tracker keyframe with a fixed relative
-pose, so when bundle adjustment or loop closure moves that keyframe, the frame (and the Gaussians
-the mapper anchored to it) move with it.
+pose, so when bundle adjustment moves that keyframe, the frame (and the Gaussians the mapper
+anchored to it) move with it.
 """
 
 from __future__ import annotations

@@ -28,7 +28,8 @@ class NewKeyframe:
 
 @dataclass(frozen=True)
 class PosesUpdated:
-    """Keyframe poses changed by bundle adjustment or loop closure: ``{kf_id: world_from_cam}``."""
+    """Keyframe poses changed by local bundle adjustment: ``{kf_id: world_from_cam}`` (loop closure, not
+    built yet, will send its pose-graph corrections the same way)."""
 
     world_from_cam_by_kf: dict[int, np.ndarray]
 
