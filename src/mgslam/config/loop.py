@@ -20,6 +20,9 @@ class CandidateConfig:
     )
     group_size: int = doc_field(10, "best covisible keyframes summed into a candidate's group score")
     group_ratio: float = doc_field(0.75, "groups scoring above this share of the best group are kept")
+    consistent_detections: int = doc_field(
+        3, "a loop candidate is accepted once its covisibility group was detected this many times in a row"
+    )
 
     def __post_init__(self) -> None:
         o = "CandidateConfig"
@@ -31,6 +34,7 @@ class CandidateConfig:
         )
         check(self.group_size >= 0, o, "group_size", f"must be >= 0, got {self.group_size}")
         check(0 <= self.group_ratio <= 1, o, "group_ratio", f"must be in [0, 1], got {self.group_ratio}")
+        check(self.consistent_detections >= 1, o, "consistent_detections", "must be >= 1")
 
 
 @dataclass(frozen=True)
