@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from conftest import small_config
+from tests.unit.datasets.synthetic.conftest import small_config
 
 from mgslam.datasets import open_sequence
 from mgslam.datasets.synthetic.views import render_path_views
