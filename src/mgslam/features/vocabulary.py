@@ -86,17 +86,22 @@ class Vocabulary:
 
     def bow_from_words(self, words: np.ndarray) -> BowVector:
         """The :class:`BowVector` of one image's word ids (N int32, as :meth:`words` returns)."""
-        words = np.asarray(words, np.int64)
-        if words.size == 0:
-            return BowVector(np.zeros(0, np.int32), np.zeros(0, np.float64))
-        ids, counts = np.unique(words, return_counts=True)
-        weights = counts / words.size * self.word_idf[ids].astype(np.float64)
-        keep = weights > 0
-        ids, weights = ids[keep], weights[keep]
-        total = weights.sum()
-        if total <= 0:
-            return BowVector(np.zeros(0, np.int32), np.zeros(0, np.float64))
-        return BowVector(ids.astype(np.int32), weights / total)
+        return bow_vector(words, self.word_idf)
+
+
+def bow_vector(words: np.ndarray, word_idf: np.ndarray) -> BowVector:
+    """The L1-normalised tf-idf vector of one image's N word ids given every word's idf (W)."""
+    words = np.asarray(words, np.int64)
+    if words.size == 0:
+        return BowVector(np.zeros(0, np.int32), np.zeros(0, np.float64))
+    ids, counts = np.unique(words, return_counts=True)
+    weights = counts / words.size * np.asarray(word_idf, np.float64)[ids]
+    keep = weights > 0
+    ids, weights = ids[keep], weights[keep]
+    total = weights.sum()
+    if total <= 0:
+        return BowVector(np.zeros(0, np.int32), np.zeros(0, np.float64))
+    return BowVector(ids.astype(np.int32), weights / total)
 
 
 def bow_score(a: BowVector, b: BowVector) -> float:

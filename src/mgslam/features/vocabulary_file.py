@@ -75,7 +75,16 @@ def load_vocabulary(path: str | Path) -> Vocabulary:
 
 @cache
 def default_vocabulary() -> Vocabulary:
-    """The vocabulary shipped in the package (trained on synthetic frames; see the README)."""
+    """The vocabulary shipped in the package: k=10, L=4, 10000 words, 517 KiB.
+
+    Trained on 300 frames we may ship, rendered by our synthetic generator (``mgslam synth``,
+    presets room, textureless, partial, loop and multiroom, seeds 100-103, 30 frames each at
+    640x480, every second frame), with the tracker's ORB settings::
+
+        for seed in 100 101 102 103; do for p in room textureless partial loop multiroom; do
+          mgslam synth --preset $p --seed $seed --frames 30 --heldout 0 --out voc/${p}_$seed; done; done
+        mgslam vocab train voc/* --every 2 --out src/mgslam/features/data/orb_vocabulary.bin
+    """
     ref = resources.files("mgslam.features").joinpath("data", DEFAULT_VOCABULARY_FILE)
     return read_vocabulary_bytes(ref.read_bytes(), f"mgslam/features/data/{DEFAULT_VOCABULARY_FILE}")
 
