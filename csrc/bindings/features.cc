@@ -87,4 +87,26 @@ void bind_features(nb::module_& m) {
       nb::arg("descriptors"), nb::arg("level"), nb::arg("n_threads"), nb::arg("words"), nb::arg("node_at_level"),
       "Words (and the node at tree level `level`) of N x 32 uint8 descriptors in a breadth-first "
       "vocabulary tree, written into caller-allocated int32 arrays.");
+  m.def(
+      "bow_index_scores",
+      [](nb::ndarray<const int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> start, CInt1 post_slot,
+         nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu> post_weight, CInt1 words,
+         nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu> weights,
+         nb::ndarray<double, nb::ndim<1>, nb::c_contig, nb::device::cpu> scores, Int1 common) {
+        const int64_t n_words = static_cast<int64_t>(start.shape(0)) - 1, n_post = post_slot.shape(0);
+        if (n_words < 0 || post_weight.shape(0) != post_slot.shape(0) || weights.shape(0) != words.shape(0) ||
+            common.shape(0) != scores.shape(0))
+          throw nb::value_error("bow_index_scores: start W+1, postings P and P, query K and K, outputs S and S");
+        for (int64_t w = 0; w < n_words; ++w)
+          if (start(w) < 0 || start(w) > start(w + 1) || start(w + 1) > n_post)
+            throw nb::value_error("bow_index_scores: start must rise from 0 to at most the posting count");
+        nb::gil_scoped_release release;
+        mgslam::vocabulary::accumulate_scores(start.data(), n_words, post_slot.data(), post_weight.data(), words.data(),
+                                              weights.data(), words.shape(0), scores.shape(0), scores.data(),
+                                              common.data());
+      },
+      nb::arg("start"), nb::arg("post_slot"), nb::arg("post_weight"), nb::arg("words"), nb::arg("weights"),
+      nb::arg("scores"), nb::arg("common"),
+      "Adds each query word's min(query weight, posting weight) to scores[slot] and 1 to common[slot] "
+      "over the word-sorted postings (inverted index of the keyframe database).");
 }

@@ -45,4 +45,21 @@ void lookup(const Tree& tree, const uint8_t* desc, int64_t n, int level, int n_t
   }
 }
 
+void accumulate_scores(const int64_t* start, int64_t n_words, const int32_t* post_slot, const double* post_weight,
+                       const int32_t* words, const double* weights, int64_t k, int64_t n_slots, double* scores,
+                       int32_t* common) {
+  for (int64_t i = 0; i < k; ++i) {
+    const int32_t w = words[i];
+    if (w < 0 || w >= n_words) continue;
+    const double q = weights[i];
+    for (int64_t p = start[w]; p < start[w + 1]; ++p) {
+      const int32_t s = post_slot[p];
+      if (s < 0 || s >= n_slots) continue;
+      const double v = post_weight[p];
+      scores[s] += v < q ? v : q;
+      common[s] += 1;
+    }
+  }
+}
+
 }  // namespace mgslam::vocabulary

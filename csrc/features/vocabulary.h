@@ -23,4 +23,12 @@ struct Tree {
 void lookup(const Tree& tree, const uint8_t* desc, int64_t n, int level, int n_threads, int32_t* words,
             int32_t* node_at_level);
 
+// Inverted-index scoring: postings of word w are entries start[w] .. start[w + 1] - 1 of
+// (post_slot, post_weight). For each of the k query words (weights q) adds min(q, weight) to
+// scores[slot] and 1 to common[slot] of every posting (DBoW2's L1 score for L1-normalised vectors).
+// scores and common (n_slots entries) are accumulated into, not cleared.
+void accumulate_scores(const int64_t* start, int64_t n_words, const int32_t* post_slot, const double* post_weight,
+                       const int32_t* words, const double* weights, int64_t k, int64_t n_slots, double* scores,
+                       int32_t* common);
+
 }  // namespace mgslam::vocabulary

@@ -144,6 +144,7 @@ Stats optimize(const Settings& s, int64_t n, Pose* poses, const uint8_t* fixed, 
     // Normal equations H dx = -g, assembled block by block.
     std::vector<Eigen::Triplet<double>> trip;
     trip.reserve(static_cast<size_t>(m) * 4 * 36 + static_cast<size_t>(dim));
+    for (int64_t r = 0; r < dim; ++r) trip.emplace_back(r, r, 0.0);  // the diagonal is always stored
     Eigen::VectorXd g = Eigen::VectorXd::Zero(dim);
     Eigen::VectorXd diag = Eigen::VectorXd::Zero(dim);
     for (int64_t k = 0; k < m; ++k) {
@@ -173,12 +174,12 @@ Stats optimize(const Settings& s, int64_t n, Pose* poses, const uint8_t* fixed, 
       st.converged = true;
       break;
     }
+    Eigen::SparseMatrix<double> H0(dim, dim);
+    H0.setFromTriplets(trip.begin(), trip.end());
     bool accepted = false;
     for (int attempt = 0; attempt < 10 && !accepted; ++attempt) {
-      std::vector<Eigen::Triplet<double>> damped = trip;
-      for (int64_t r = 0; r < dim; ++r) damped.emplace_back(r, r, lambda * (diag(r) + 1e-9));
-      Eigen::SparseMatrix<double> H(dim, dim);
-      H.setFromTriplets(damped.begin(), damped.end());
+      Eigen::SparseMatrix<double> H = H0;
+      for (int64_t r = 0; r < dim; ++r) H.coeffRef(r, r) += lambda * (diag(r) + 1e-9);
       if (!pattern_ready) {
         solver.analyzePattern(H);
         pattern_ready = true;

@@ -89,3 +89,53 @@ def vocabulary_lookup_reference(
         if depth <= level:
             at_level[active] = node[active]
     return nw[node].astype(np.int32), at_level.astype(np.int32)
+
+
+def bow_index_scores(
+    start: np.ndarray,
+    post_slot: np.ndarray,
+    post_weight: np.ndarray,
+    words: np.ndarray,
+    weights: np.ndarray,
+    n_slots: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """L1 scores of a query against every document of an inverted index (native, GIL released).
+
+    Args:
+        start: W+1 int64: the postings of word ``w`` are ``start[w] .. start[w+1]-1``.
+        post_slot: P int32 document (keyframe slot) of each posting; post_weight: P float64 weight.
+        words, weights: the query's K int32 word ids and K float64 weights.
+        n_slots: the number of documents.
+
+    Returns:
+        ``(scores, common)``: per document, ``sum min(q_w, v_w)`` over shared words (n_slots
+        float64) and the number of shared words (n_slots int32).
+    """
+    scores = np.zeros(int(n_slots), np.float64)
+    common = np.zeros(int(n_slots), np.int32)
+    core().bow_index_scores(
+        np.ascontiguousarray(start, np.int64),
+        np.ascontiguousarray(post_slot, np.int32),
+        np.ascontiguousarray(post_weight, np.float64),
+        np.ascontiguousarray(words, np.int32),
+        np.ascontiguousarray(weights, np.float64),
+        scores,
+        common,
+    )
+    return scores, common
+
+
+def bow_index_scores_reference(start, post_slot, post_weight, words, weights, n_slots):
+    """Numpy twin of :func:`bow_index_scores` (vectorised gather of the postings)."""
+    start = np.asarray(start, np.int64)
+    words = np.asarray(words, np.int64)
+    known = (words >= 0) & (words < start.size - 1)
+    words, q = words[known], np.asarray(weights, np.float64)[known]
+    lo, hi = start[words], start[words + 1]
+    lens = hi - lo
+    idx = np.arange(int(lens.sum()), dtype=np.int64) + np.repeat(lo - np.r_[0, np.cumsum(lens)[:-1]], lens)
+    slots = np.asarray(post_slot, np.int64)[idx]
+    contrib = np.minimum(np.asarray(post_weight, np.float64)[idx], np.repeat(q, lens))
+    scores = np.bincount(slots, contrib, minlength=int(n_slots)).astype(np.float64)  # int64 when empty
+    common = np.bincount(slots, minlength=int(n_slots)).astype(np.int32)
+    return scores, common

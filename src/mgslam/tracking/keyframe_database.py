@@ -3,8 +3,9 @@
 Each keyframe is stored with its :class:`~mgslam.features.vocabulary.BowVector`. A query scores
 every keyframe sharing at least one word with the query vector, DBoW2's L1 score
 ``sum_w min(q_w, v_w)``, touching only the postings of the query's words: the index is a
-word-sorted array of ``(keyframe slot, weight)`` postings (CSR) plus a short list of keyframes
-added since the last merge; removal marks the keyframe's slot dead until the next merge.
+word-sorted array of ``(keyframe slot, weight)`` postings (CSR) plus a small second one of the
+keyframes added since the last merge; removal marks the keyframe's slot dead until the next
+merge. The scoring loop is native (:func:`mgslam.ops.vocabulary.bow_index_scores`).
 
 The candidate searches follow ORB-SLAM2 (``KeyFrameDatabase::DetectLoopCandidates`` /
 ``DetectRelocalizationCandidates``): keep keyframes with more than ``min_common_ratio`` of the
@@ -25,6 +26,7 @@ import numpy as np
 from mgslam.config.loop import CandidateConfig
 from mgslam.errors import TrackingError
 from mgslam.features.vocabulary import BowVector, bow_score
+from mgslam.ops.vocabulary import bow_index_scores
 
 #: A keyframe's best covisible keyframe ids, strongest first (``Map``'s graph, or a dict's ``get``;
 #: None counts as none).
@@ -67,12 +69,13 @@ class KeyframeDatabase:
         self._bows: dict[int, BowVector] = {}
         self._slot_of: dict[int, int] = {}
         self._slot_ids: list[int] = []
+        self._slot_id_array = np.zeros(0, np.int64)  # the same ids as an array
         self._alive = np.zeros(0, bool)
         self._pending: list[int] = []  # slots added since the last merge
         self._dirty = 0  # changes since the last merge (adds and removals)
-        self._start = np.zeros(self.n_words + 1, np.int64)
-        self._post_slot = np.zeros(0, np.int32)
-        self._post_weight = np.zeros(0, np.float64)
+        empty = (np.zeros(self.n_words + 1, np.int64), np.zeros(0, np.int32), np.zeros(0, np.float64))
+        self._main = empty  # CSR postings of the merged keyframes: start W+1, slot P, weight P
+        self._pending_index: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __len__(self) -> int:
         return len(self._bows)
@@ -98,10 +101,12 @@ class KeyframeDatabase:
             self.remove(keyframe_id)
         slot = len(self._slot_ids)
         self._slot_ids.append(int(keyframe_id))
+        self._slot_id_array = np.r_[self._slot_id_array, int(keyframe_id)]
         self._slot_of[keyframe_id] = slot
         self._alive = np.r_[self._alive, True]
         self._bows[keyframe_id] = bow
         self._pending.append(slot)
+        self._pending_index = None
         self._changed()
 
     def remove(self, keyframe_id: int) -> None:
@@ -113,6 +118,7 @@ class KeyframeDatabase:
         self._alive[slot] = False
         if slot in self._pending:
             self._pending.remove(slot)
+            self._pending_index = None
         self._changed()
 
     def _changed(self) -> None:
@@ -121,22 +127,25 @@ class KeyframeDatabase:
             self._merge()
 
     def _merge(self) -> None:
-        """Re-sorts the live postings into the CSR index and renumbers the slots densely."""
+        """Re-sorts the live postings into the main index and renumbers the slots densely."""
         ids = list(self._bows)
-        bows = [self._bows[i] for i in ids]
-        counts = np.array([len(b) for b in bows], np.int64)
-        words = np.concatenate([b.word_ids for b in bows] or [np.zeros(0, np.int32)]).astype(np.int64)
-        weights = np.concatenate([b.weights for b in bows] or [np.zeros(0)])
-        slots = np.repeat(np.arange(len(ids), dtype=np.int32), counts)
-        order = np.argsort(words, kind="stable")
-        self._post_slot = slots[order]
-        self._post_weight = weights[order]
-        self._start = np.searchsorted(words[order], np.arange(self.n_words + 1)).astype(np.int64)
+        self._main = self._index([self._bows[i] for i in ids], np.arange(len(ids), dtype=np.int32))
         self._slot_ids = ids
+        self._slot_id_array = np.array(ids, np.int64)
         self._slot_of = {kf: s for s, kf in enumerate(ids)}
         self._alive = np.ones(len(ids), bool)
         self._pending = []
+        self._pending_index = None
         self._dirty = 0
+
+    def _index(self, bows: list[BowVector], slots: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """CSR postings ``(start W+1, slot P, weight P)`` of ``bows`` (document i has slot ``slots[i]``)."""
+        counts = np.array([len(b) for b in bows], np.int64)
+        words = np.concatenate([b.word_ids for b in bows] or [np.zeros(0, np.int32)]).astype(np.int64)
+        weights = np.concatenate([b.weights for b in bows] or [np.zeros(0)])
+        order = np.argsort(words, kind="stable")
+        start = np.searchsorted(words[order], np.arange(self.n_words + 1)).astype(np.int64)
+        return start, np.repeat(slots.astype(np.int32), counts)[order], weights[order]
 
     def _score_all(self, bow: BowVector) -> tuple[np.ndarray, np.ndarray]:
         """Per slot: the L1 score against ``bow`` and the shared-word count (dead slots: 0)."""
@@ -144,20 +153,14 @@ class KeyframeDatabase:
         words = np.asarray(bow.word_ids, np.int64)
         known = (words >= 0) & (words < self.n_words)
         words_in, q = words[known], np.asarray(bow.weights, np.float64)[known]
-        lo, hi = self._start[words_in], self._start[words_in + 1]
-        lens = hi - lo
-        total = int(lens.sum())
-        offsets = np.repeat(lo - np.r_[0, np.cumsum(lens)[:-1]], lens)
-        idx = np.arange(total, dtype=np.int64) + offsets
-        slots = self._post_slot[idx]
-        contrib = np.minimum(self._post_weight[idx], np.repeat(q, lens))
-        scores = np.bincount(slots, contrib, minlength=n_slots).astype(np.float64)  # int64 when empty
-        common = np.bincount(slots, minlength=n_slots)
-        for slot in self._pending:
-            other = self._bows[self._slot_ids[slot]]
-            _, ia, ib = np.intersect1d(words_in, other.word_ids, assume_unique=True, return_indices=True)
-            scores[slot] += np.minimum(q[ia], other.weights[ib]).sum()
-            common[slot] += ia.size
+        scores, common = bow_index_scores(*self._main, words_in, q, n_slots)
+        if self._pending:
+            if self._pending_index is None:
+                slots = np.array(self._pending, np.int32)
+                self._pending_index = self._index([self._bows[self._slot_ids[i]] for i in slots], slots)
+            more, more_common = bow_index_scores(*self._pending_index, words_in, q, n_slots)
+            scores += more
+            common += more_common
         scores[~self._alive] = 0.0
         common[~self._alive] = 0
         return scores, common
@@ -172,7 +175,7 @@ class KeyframeDatabase:
             if kf in self._slot_of:
                 scores[self._slot_of[kf]] = 0.0
         keep = np.flatnonzero((scores > 0) & (scores >= min_score))
-        ids = np.array([self._slot_ids[s] for s in keep], np.int64)
+        ids = self._slot_id_array[keep]
         order = np.lexsort((ids, -scores[keep]))[: max(int(top_k), 0)]
         return [
             DatabaseHit(int(ids[i]), float(scores[keep[i]]), int(common[keep[i]]), float(scores[keep[i]]))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from mgslam.features.vocabulary_training import TrainingSettings, train_vocabulary
 from mgslam.ops.vocabulary import vocabulary_lookup, vocabulary_lookup_reference
@@ -45,3 +46,26 @@ def test_native_lookup_matches_twin_and_plain_descent(rng):
     for i in range(0, 500, 25):
         assert n1[i] == _descend(v, desc[i])[1][0]
     assert w.min() >= 0 and w.max() < v.n_words
+
+
+def test_index_scores_native_matches_twin_and_brute_force(rng):
+    from mgslam.ops.vocabulary import bow_index_scores, bow_index_scores_reference
+
+    n_words, n_docs = 50, 12
+    docs = [np.unique(rng.integers(0, n_words, 15)) for _ in range(n_docs)]
+    weights = [rng.random(d.size) for d in docs]
+    words = np.concatenate(docs)
+    order = np.argsort(words, kind="stable")
+    start = np.searchsorted(words[order], np.arange(n_words + 1))
+    slots = np.repeat(np.arange(n_docs), [d.size for d in docs])[order]
+    post_w = np.concatenate(weights)[order]
+    q_words = np.r_[np.unique(rng.integers(0, n_words, 20)), n_words + 3]  # an unknown word is skipped
+    q_w = rng.random(q_words.size)
+    s, c = bow_index_scores(start, slots, post_w, q_words, q_w, n_docs)
+    s_ref, c_ref = bow_index_scores_reference(start, slots, post_w, q_words, q_w, n_docs)
+    np.testing.assert_allclose(s, s_ref, rtol=1e-12)
+    np.testing.assert_array_equal(c, c_ref)
+    for d in range(n_docs):
+        _, i_d, i_q = np.intersect1d(docs[d], q_words, return_indices=True)
+        assert s[d] == pytest.approx(np.minimum(weights[d][i_d], q_w[i_q]).sum())
+        assert c[d] == i_d.size
