@@ -1,20 +1,9 @@
 // Vocabulary tree lookup: one descent per descriptor, popcount Hamming distances.
 #include "features/vocabulary.h"
 
-#include <cstring>
+#include "features/hamming.h"
 
 namespace mgslam::vocabulary {
-namespace {
-
-inline int hamming256(const uint8_t* a, const uint8_t* b) {
-  uint64_t x[4], y[4];
-  std::memcpy(x, a, 32);
-  std::memcpy(y, b, 32);
-  return __builtin_popcountll(x[0] ^ y[0]) + __builtin_popcountll(x[1] ^ y[1]) +
-         __builtin_popcountll(x[2] ^ y[2]) + __builtin_popcountll(x[3] ^ y[3]);
-}
-
-}  // namespace
 
 void lookup(const Tree& tree, const uint8_t* desc, int64_t n, int level, int n_threads, int32_t* words,
             int32_t* node_at_level) {

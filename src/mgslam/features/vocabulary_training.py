@@ -11,6 +11,7 @@ Deterministic for a seed.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -205,16 +206,7 @@ def _with_idf(vocabulary: Vocabulary, descriptors_per_image: Sequence[np.ndarray
         images_with[np.unique(words)] += 1
     n = max(len(descriptors_per_image), 1)
     idf = np.log(n / np.maximum(images_with, 1)).astype(np.float32)
-    return Vocabulary(
-        branching=v.branching,
-        depth=v.depth,
-        node_desc=v.node_desc,
-        first_child=v.first_child,
-        n_children=v.n_children,
-        node_word=v.node_word,
-        word_idf=idf,
-        n_training_images=len(descriptors_per_image),
-    )
+    return dataclasses.replace(v, word_idf=idf, n_training_images=len(descriptors_per_image))
 
 
 #: Image suffixes :func:`collect_training_images` reads.
