@@ -57,3 +57,15 @@ def test_database_finds_a_keyframe_of_the_same_place_first(room_place_bows):
     first = db.query(bows[q], 1)[0]
     db.remove(first.keyframe_id)
     assert db.query(bows[q], 1)[0].keyframe_id != first.keyframe_id
+
+
+def test_another_room_of_the_same_preset_scores_below_the_same_place(room_place_bows):
+    """Seed 1 furnishes another room of the same preset: no frame of it should look like a revisit."""
+    bows, same, _ = room_place_bows
+    greys, _ = path_views("room", 1, 24)
+    extractor = OrbExtractor(TrackingConfig().features.orb)
+    other = [default_vocabulary().bow(extractor.extract(g).descriptors) for g in greys]
+    cross = np.array([[bow_score(a, b) for b in other] for a in bows])
+    for i in range(len(bows)):
+        if same[i].any():
+            assert max(bow_score(bows[i], bows[j]) for j in np.flatnonzero(same[i])) > cross[i].max()
