@@ -69,15 +69,20 @@ class Vocabulary:
     def n_nodes(self) -> int:
         return int(self.node_desc.shape[0])
 
-    def words(self, descriptors: np.ndarray, *, level: int = 0, n_threads: int = 1):
-        """Word id (N int32) of each of N×32 uint8 descriptors; with ``level > 0`` also the node
-        each one passed at that level (for grouping features, as DBoW2's direct index)."""
+    def words(self, descriptors: np.ndarray, *, n_threads: int = 1) -> np.ndarray:
+        """Word id (N int32) of each of N×32 uint8 descriptors."""
+        return self.words_and_nodes(descriptors, 0, n_threads=n_threads)[0]
+
+    def words_and_nodes(
+        self, descriptors: np.ndarray, level: int, *, n_threads: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Word ids and the node each descriptor passed at tree ``level`` (N int32 each; 1 = a child
+        of the root, the leaf where the leaf is higher): groups features as DBoW2's direct index."""
         desc = _check_descriptors(descriptors)
-        words, nodes = vocabulary_lookup(
+        return vocabulary_lookup(
             self.node_desc, self.first_child, self.n_children, self.node_word, desc,
             level=level, n_threads=n_threads,
         )  # fmt: skip
-        return (words, nodes) if level > 0 else words
 
     def bow(self, descriptors: np.ndarray, *, n_threads: int = 1) -> BowVector:
         """The tf-idf :class:`BowVector` of one image's N×32 uint8 descriptors."""

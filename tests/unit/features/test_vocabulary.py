@@ -53,6 +53,9 @@ def test_words_and_tf_idf_follow_the_closed_form(rng):
     assert v.n_words == 4 and v.n_training_images == 3
     word_of = {j: int(v.words(prototypes[j : j + 1])[0]) for j in range(4)}
     assert len(set(word_of.values())) == 4
+    words, nodes = v.words_and_nodes(prototypes, 1)
+    np.testing.assert_array_equal(words, [word_of[j] for j in range(4)])
+    np.testing.assert_array_equal(v.node_word[nodes], words)  # depth 1: the level-1 node is the leaf
     assert v.word_idf[word_of[0]] == pytest.approx(0.0)
     for j in (1, 2, 3):
         assert v.word_idf[word_of[j]] == pytest.approx(np.log(3.0))
