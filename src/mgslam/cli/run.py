@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import logging
+from collections.abc import Iterator
 from pathlib import Path
 
 from mgslam.cli.options import check_at_least, check_seed
@@ -73,31 +75,21 @@ def resolve_config(args: argparse.Namespace) -> SlamConfig:
 
 def run(args: argparse.Namespace) -> int:
     from mgslam.datasets import open_sequence
-    from mgslam.io.output_folder import check_output_folder, write_failure
+    from mgslam.io.output_folder import check_output_folder
     from mgslam.io.run_dir import RunDirectory
     from mgslam.pipeline.system import SlamSystem
 
     config = resolve_config(args)
     sequence = open_sequence(args.data, depth_scale=args.depth_scale, strict=args.strict)
     run_dir = RunDirectory(check_output_folder(args.out or Path("runs") / sequence.name))
-    try:
-        with _RunLog(run_dir.log):
-            logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))
-            summary = SlamSystem(sequence, config, run_dir).run(
-                resume=args.resume, show_progress=not args.no_progress
-            )
-            print(summary.line())
-            if not args.no_eval:
-                evaluate_and_report(run_dir.root, sequence, config)
-    except OSError as exc:
-        outputs = [run_dir.config, run_dir.trajectory, run_dir.tracking_states, run_dir.keyframes]
-        outputs += [run_dir.metrics]
-        outputs += [run_dir.map_ply] if config.mapping_enabled else []
-        outputs += [] if args.no_eval else [run_dir.report]
-        error = write_failure(exc, run_dir.root, outputs, "make room, then continue with --resume")
-        if error is None:
-            raise
-        raise error from exc
+    with _RunLog(run_dir.log), _explain_write_failures(run_dir, config, args):
+        logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))
+        summary = SlamSystem(sequence, config, run_dir).run(
+            resume=args.resume, show_progress=not args.no_progress
+        )
+        print(summary.line())
+        if not args.no_eval:
+            evaluate_and_report(run_dir.root, sequence, config)
     print(f"outputs in {run_dir.root}")
     return 0
 
@@ -110,6 +102,24 @@ def evaluate_and_report(run_root: Path, sequence, config: SlamConfig) -> None:
     evaluation = evaluate_run(run_root, sequence, every=config.evaluate_every)
     print(format_run_evaluation(evaluation, run_root, sequence))
     print(f"report: {write_report(run_root, evaluation, sequence)}")
+
+
+@contextlib.contextmanager
+def _explain_write_failures(run_dir, config: SlamConfig, args: argparse.Namespace) -> Iterator[None]:
+    """A write that fails for lack of space or permission ends as one sentence saying what was kept."""
+    from mgslam.io.output_folder import write_failure
+
+    try:
+        yield
+    except OSError as exc:
+        outputs = [run_dir.config, run_dir.trajectory, run_dir.tracking_states, run_dir.keyframes]
+        outputs += [run_dir.metrics]
+        outputs += [run_dir.map_ply] if config.mapping_enabled else []
+        outputs += [] if args.no_eval else [run_dir.report]
+        error = write_failure(exc, run_dir.root, outputs, "make room, then continue with --resume")
+        if error is None:
+            raise
+        raise error from exc
 
 
 class _RunLog:
