@@ -10,6 +10,7 @@ import json
 import tempfile
 from pathlib import Path
 
+import cv2
 import numpy as np
 import yaml
 from hypothesis import strategies as st
@@ -302,6 +303,23 @@ def mesh_ply_files() -> st.SearchStrategy[bytes]:
         )
     )
     return st.one_of(mutated([seed]), _ply_headers())
+
+
+def image_seeds(suffix: str) -> list[bytes]:
+    """A small depth PNG (16-bit) or colour image (8-bit, 3 channels) encoded as ``suffix``."""
+    rng = np.random.default_rng(0)
+    if suffix == ".png":
+        images = [
+            rng.integers(0, 20000, (6, 8), dtype=np.uint16),
+            rng.integers(0, 256, (6, 8, 3), dtype=np.uint8),
+        ]
+    else:
+        images = [rng.integers(0, 256, (6, 8, 3), dtype=np.uint8)]
+    return [cv2.imencode(suffix, image)[1].tobytes() for image in images]
+
+
+def image_files(suffix: str) -> st.SearchStrategy[bytes]:
+    return st.one_of(mutated(image_seeds(suffix)), st.binary(max_size=200))
 
 
 def text_files(seeds: list[bytes]) -> st.SearchStrategy[bytes]:

@@ -2,7 +2,8 @@
 
 Targets: TUM trajectories, rgb.txt/depth.txt lists, associations.txt (through the TUM loader's
 frame listing), intrinsics.json, camera.yaml, Replica's traj.txt rows, ScanNet's 4x4 matrix files,
-3DGS PLY files and the labelled mesh PLY (headers and bodies). ``make test`` runs
+3DGS PLY files and the labelled mesh PLY (headers and bodies), depth PNGs and colour JPEGs (container
+check and decoding). ``make test`` runs
 :data:`SHORT_CASES` cases per target (deterministic); the ``slow`` marker runs :data:`LONG_CASES`
 per target (>= 10,000 in all), with fresh random inputs on every run.
 """
@@ -21,6 +22,7 @@ from hypothesis import strategies as st
 from tests.unit.fuzz import inputs
 
 from mgslam.datasets.calibration import OPENCV_DISTORTION_COUNTS, read_calibration_file
+from mgslam.datasets.imagefiles import read_checked_depth, read_checked_rgb
 from mgslam.datasets.lists import read_timestamped_list
 from mgslam.datasets.numbered import read_matrix_rows
 from mgslam.datasets.scannet import read_matrix_file
@@ -31,7 +33,7 @@ from mgslam.io.ply_gaussians import read_gaussian_ply
 from mgslam.io.trajectory import read_tum_trajectory
 
 SHORT_CASES = 40
-LONG_CASES = 1200
+LONG_CASES = 1000
 
 
 def _check_trajectory(result) -> None:
@@ -83,6 +85,14 @@ def _check_gaussians(result) -> None:
     assert result.anchor_kf is None or result.anchor_kf.dtype == np.int32
 
 
+def _check_depth(result) -> None:
+    assert result.ndim == 2 and result.dtype == np.float32 and np.all(np.isfinite(result) & (result >= 0))
+
+
+def _check_rgb(result) -> None:
+    assert result.ndim == 3 and result.shape[2] == 3 and result.dtype == np.uint8
+
+
 def _check_mesh(result) -> None:
     vertices, triangles, labels, colours = result
     assert vertices.shape[1:] == (3,) and triangles.shape[1:] == (3,) and len(labels) == len(triangles)
@@ -130,6 +140,10 @@ TARGETS = {
         "pose.txt", read_matrix_file, _check_matrix, inputs.text_files([inputs.MATRIX_SEED.split(b"\n")[0]])
     ),
     "gaussian_ply": Target("map.ply", read_gaussian_ply, _check_gaussians, inputs.gaussian_ply_files()),
+    "depth_png": Target(
+        "depth.png", lambda path: read_checked_depth(path, 5000.0), _check_depth, inputs.image_files(".png")
+    ),
+    "rgb_jpeg": Target("rgb.jpg", read_checked_rgb, _check_rgb, inputs.image_files(".jpg")),
     "mesh_ply": Target("mesh.ply", read_labelled_mesh_ply, _check_mesh, inputs.mesh_ply_files()),
 }
 
