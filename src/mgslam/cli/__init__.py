@@ -15,6 +15,7 @@ import sys
 
 from mgslam import __version__
 from mgslam.errors import MgslamError
+from mgslam.io.output_folder import WRITE_FAILURES
 
 #: Subcommand modules, in the order ``mgslam --help`` lists them.
 COMMAND_MODULES = (
@@ -67,6 +68,11 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.handler(args) or EXIT_OK)
     except MgslamError as exc:
         print(f"mgslam {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:  # a full disk or read-only place met while writing (mgslam run says more)
+        if exc.errno not in WRITE_FAILURES or exc.filename is None:
+            raise
+        print(f"mgslam {args.command}: error: {exc.filename}: {WRITE_FAILURES[exc.errno]}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"mgslam {args.command}: interrupted", file=sys.stderr)

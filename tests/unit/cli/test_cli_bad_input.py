@@ -1,7 +1,9 @@
 """Bad data sets and bad options end with one stderr line naming the file or option, exit code 2."""
 
 import contextlib
+import errno
 import os
+import re
 import subprocess
 import sys
 
@@ -135,3 +137,23 @@ def test_run_and_synth_refuse_a_read_only_out(tmp_path, capsys, below):
         assert _one_error_line(capsys, "synth").endswith(
             f"{out}: --out is not writable ({reason} in {folder})"
         )
+
+
+def test_a_full_disk_during_synth_is_one_line(tmp_path, capsys, monkeypatch):
+    from mgslam.utils import atomic
+
+    def fsync(fd):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(atomic.os, "fsync", fsync)
+    out = tmp_path / "s"
+    assert (
+        main(
+            ["synth", "--out", str(out), "--frames", "2", "--width", "16", "--height", "16", "--heldout", "0"]
+        )
+        == 2
+    )
+    line = capsys.readouterr().err.replace("\r", "\n").strip().splitlines()[-1]
+    staged = rf"{re.escape(str(tmp_path))}/\.s\.partial-\d+/\S+"  # synth writes beside --out, then renames
+    assert re.fullmatch(rf"mgslam synth: error: {staged}: no space left on the device", line), line
+    assert not out.exists() and not list(tmp_path.glob(".s.partial-*"))
