@@ -135,13 +135,14 @@ class _CalibrationLoader(yaml.SafeLoader):
 
 
 def _yaml_problem(exc: yaml.YAMLError) -> str:
-    """One line: ``line L, column C: problem`` (PyYAML's own text spans several lines)."""
+    """One line: ``at line L, column C: problem`` (PyYAML's own text spans several lines)."""
     if isinstance(exc, yaml.MarkedYAMLError):
         mark = exc.problem_mark or exc.context_mark
         problem = " ".join(str(exc.problem or exc.context or "syntax error").split())
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
-        return f"{where}{problem}"
-    return " ".join(str(exc).split())
+        return f" at line {mark.line + 1}, column {mark.column + 1}: {problem}" if mark else f": {problem}"
+    if isinstance(exc, yaml.reader.ReaderError):
+        return f" at character {exc.position}: {exc.reason} (character code {exc.character!r})"
+    return f": {' '.join(str(exc).split())}"
 
 
 def parse_calibration_text(text: str, path: Path) -> object:
@@ -155,7 +156,7 @@ def parse_calibration_text(text: str, path: Path) -> object:
             f"{path}: JSON syntax error at line {exc.lineno}, column {exc.colno}: {exc.msg}"
         ) from None
     except yaml.YAMLError as exc:
-        raise DatasetError(f"{path}: YAML error at {_yaml_problem(exc)}") from None
+        raise DatasetError(f"{path}: YAML error{_yaml_problem(exc)}") from None
     except RecursionError:
         raise DatasetError(f"{path}: the calibration file is nested too deeply") from None
 
