@@ -71,6 +71,16 @@ def yaml_syntax_error(root):
     return _camera_yaml(root, "fx: [30.0, 30.0"), "YAML error at line"
 
 
+def yaml_control_character(root):
+    return _camera_yaml(root, "# a \x01 b"), "YAML error at character"
+
+
+def yaml_python_object_tag(root):
+    return _camera_yaml(
+        root, "fx: !!python/object:os.system 1"
+    ), "could not determine a constructor for the tag"
+
+
 def yaml_width_not_whole(root):
     return _camera_yaml(root, "width: 32.5"), "width must be a whole number of pixels, got 32.5"
 
@@ -158,6 +168,8 @@ BAD_DATASETS = (
     yaml_timestamp_tag,
     yaml_bad_timestamp_tag,
     yaml_syntax_error,
+    yaml_control_character,
+    yaml_python_object_tag,
     yaml_width_not_whole,
     json_width_boolean,
     json_height_huge,
