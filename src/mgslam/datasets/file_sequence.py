@@ -54,6 +54,8 @@ class FrameFiles:
 def require_folder(path: Path, what: str) -> Path:
     """``path`` as a :class:`Path`, or a :class:`DatasetError` when it is not a folder."""
     path = Path(path)
+    if path.is_symlink() and not path.exists():
+        raise DatasetError(f"{path}: {what} folder is a broken or looping symbolic link")
     if not path.exists():
         raise DatasetError(f"{path}: {what} folder not found")
     if not path.is_dir():

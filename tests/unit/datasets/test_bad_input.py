@@ -43,3 +43,9 @@ def test_an_associations_folder_is_not_silently_ignored(tmp_path):
     (root / "associations.txt").mkdir()
     with pytest.raises(DatasetError, match=r"associations\.txt: expected a list file, found a folder"):
         open_sequence(root)
+
+
+def test_a_looping_dataset_link_is_named_as_such(tmp_path):
+    (tmp_path / "seq").symlink_to(tmp_path / "seq")
+    with pytest.raises(DatasetError, match=r"seq: dataset folder is a broken or looping symbolic link$"):
+        open_sequence(tmp_path / "seq")
