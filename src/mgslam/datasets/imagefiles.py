@@ -47,6 +47,11 @@ def check_image_file(path: Path) -> None:
         raise DatasetError(f"{path}: corrupt JPEG (the file does not start with a JPEG marker)")
 
 
+def _chunk_name(kind: bytes) -> str:
+    """A PNG chunk type for a message: its 4 letters, or their repr when damaged (no raw newlines)."""
+    return kind.decode("ascii") if kind.isalpha() else repr(kind)
+
+
 def _check_png_chunks(path: Path, data: bytes) -> None:
     pos = len(_PNG_SIGNATURE)
     while pos + 8 <= len(data):
@@ -54,11 +59,11 @@ def _check_png_chunks(path: Path, data: bytes) -> None:
         kind = data[pos + 4 : pos + 8]
         end = pos + 12 + length
         if end > len(data):
-            raise DatasetError(f"{path}: corrupt PNG (truncated inside the {kind.decode('latin-1')} chunk)")
+            raise DatasetError(f"{path}: corrupt PNG (truncated inside the {_chunk_name(kind)} chunk)")
         (crc,) = struct.unpack(">I", data[end - 4 : end])
         if zlib.crc32(data[pos + 4 : end - 4]) != crc:
             raise DatasetError(
-                f"{path}: corrupt PNG (checksum mismatch in the {kind.decode('latin-1')} chunk)"
+                f"{path}: corrupt PNG (checksum mismatch in the {_chunk_name(kind)} chunk)"
             )
         if kind == b"IEND":
             return

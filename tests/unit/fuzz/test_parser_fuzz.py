@@ -200,3 +200,12 @@ def test_inputs_the_long_fuzz_found(name, data, tmp_path):
     (tmp_path / target.file_name).write_bytes(data)
     with pytest.raises(MgslamError):
         target.parse(tmp_path / target.file_name)
+
+
+def test_a_damaged_png_chunk_name_does_not_break_the_line(tmp_path):
+    """Found by the long fuzz: a chunk type holding a newline byte was echoed into the message."""
+    data = bytearray(inputs.image_seeds(".png")[0])
+    data[data.index(b"IDAT") + 3] = ord("\n")
+    (tmp_path / "depth.png").write_bytes(bytes(data))
+    with pytest.raises(MgslamError, match=r"corrupt PNG \(checksum mismatch in the b'IDA\\n' chunk\)$"):
+        TARGETS["depth_png"].parse(tmp_path / "depth.png")
