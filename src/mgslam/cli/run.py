@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import logging
 import shlex
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 from mgslam.cli.options import check_at_least, check_seed
@@ -96,7 +98,7 @@ def resolve_config(args: argparse.Namespace) -> SlamConfig:
 
 def run(args: argparse.Namespace) -> int:
     from mgslam.datasets import open_sequence
-    from mgslam.io.output_folder import check_output_folder, write_failure
+    from mgslam.io.output_folder import check_output_folder
     from mgslam.io.run_dir import RunDirectory
     from mgslam.io.run_lock import RunLock
 
@@ -108,29 +110,19 @@ def run(args: argparse.Namespace) -> int:
         strict=args.strict,
     )
     run_dir = RunDirectory(check_output_folder(args.out or Path("runs") / sequence.name))
-    try:
-        with RunLock(run_dir.lock):
-            prepare_run_folder(run_dir, resume=args.resume, overwrite=args.overwrite)
-            with _RunLog(run_dir):
-                try:
-                    return _run_locked(args, config, sequence, run_dir)
-                except KeyboardInterrupt:
-                    if config.mode == "realtime":
-                        hint = "a realtime run cannot be resumed; start it again with --overwrite"
-                    else:
-                        hint = f"continue the run with: {resume_command(args, run_dir)}"
-                    logger.warning("interrupted; %s", hint)
-                    print(f"mgslam run: interrupted; {hint}", file=sys.stderr)
-                    raise
-    except OSError as exc:
-        outputs = [run_dir.config, run_dir.trajectory, run_dir.tracking_states, run_dir.keyframes]
-        outputs += [run_dir.metrics]
-        outputs += [run_dir.map_ply] if config.mapping_enabled else []
-        outputs += [] if args.no_eval else [run_dir.report]
-        error = write_failure(exc, run_dir.root, outputs, "make room, then continue with --resume")
-        if error is None:
-            raise
-        raise error from exc
+    with RunLock(run_dir.lock):
+        prepare_run_folder(run_dir, resume=args.resume, overwrite=args.overwrite)
+        with _RunLog(run_dir), _explain_write_failures(run_dir, config, args):
+            try:
+                return _run_locked(args, config, sequence, run_dir)
+            except KeyboardInterrupt:
+                if config.mode == "realtime":
+                    hint = "a realtime run cannot be resumed; start it again with --overwrite"
+                else:
+                    hint = f"continue the run with: {resume_command(args, run_dir)}"
+                logger.warning("interrupted; %s", hint)
+                print(f"mgslam run: interrupted; {hint}", file=sys.stderr)
+                raise
 
 
 def _run_locked(args: argparse.Namespace, config: SlamConfig, sequence, run_dir) -> int:
@@ -196,6 +188,24 @@ def evaluate_and_report(run_root: Path, sequence, config: SlamConfig) -> None:
     evaluation = evaluate_run(run_root, sequence, every=config.evaluate_every)
     print(format_run_evaluation(evaluation))
     print(f"report: {write_report(run_root, evaluation, sequence)}")
+
+
+@contextlib.contextmanager
+def _explain_write_failures(run_dir, config: SlamConfig, args: argparse.Namespace) -> Iterator[None]:
+    """A write that fails for lack of space or permission ends as one sentence saying what was kept."""
+    from mgslam.io.output_folder import write_failure
+
+    try:
+        yield
+    except OSError as exc:
+        outputs = [run_dir.config, run_dir.trajectory, run_dir.tracking_states, run_dir.keyframes]
+        outputs += [run_dir.metrics]
+        outputs += [run_dir.map_ply] if config.mapping_enabled else []
+        outputs += [] if args.no_eval else [run_dir.report]
+        error = write_failure(exc, run_dir.root, outputs, "make room, then continue with --resume")
+        if error is None:
+            raise
+        raise error from exc
 
 
 class _RunLog:
