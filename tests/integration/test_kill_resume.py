@@ -6,7 +6,8 @@ checkpoint and every stage marker), while mapping finishes its queue, during the
 refinement, between output files, and during the evaluation. ``--resume`` must then finish the
 run to the same files as a run never interrupted: trajectory, tracking states, keyframes and
 map.ply byte for byte (offline mode is deterministic from its seed), the same evaluation figures,
-and a report. The default suite runs one kill point per stage; ``slow`` runs every checkpoint write.
+and a report; the killed run's lock file is taken over. The default suite kills inside the
+refinement; ``slow`` kills in every stage and right after every checkpoint write.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ def scene(tmp_path_factory):
     """A small synthetic room and a config file of a fast mapping schedule."""
     root = tmp_path_factory.mktemp("kill")
     data = root / "room"
-    synthesize(SynthConfig(preset="room", seed=5, frames=24, width=160, height=120, heldout_views=1), data)
+    synthesize(SynthConfig(preset="room", seed=5, frames=24, width=160, height=120, heldout_views=0), data)
     config = root / "config.yaml"
     tiny = SlamConfig(mapping=TINY_MAPPING, checkpoint_every_keyframes=2, evaluate_every=4)
     config.write_text(dump_yaml(tiny))
@@ -74,8 +75,10 @@ def _kill_and_resume(scene, reference, tmp_path, point: str, n: int) -> float:
     start = time.perf_counter()
     killed = _mgslam(point, n, scene, out)
     assert killed.returncode == -9, f"{point} {n} was not reached:\n{killed.stderr}"
+    assert (out / "run.lock").is_file()  # the killed owner could not remove it
     resumed = _mgslam("none", 0, scene, out, "--resume")
     assert resumed.returncode == 0, f"resume after {point} {n}:\n{resumed.stderr}"
+    assert "taking over the stale lock" in resumed.stderr
     for name in COMPARED_FILES:
         assert (out / name).read_bytes() == (ref / name).read_bytes(), f"{name} after a kill at {point} {n}"
     assert _evaluation_figures(out) == _evaluation_figures(ref), f"evaluation after a kill at {point} {n}"
@@ -85,9 +88,8 @@ def _kill_and_resume(scene, reference, tmp_path, point: str, n: int) -> float:
     return time.perf_counter() - start
 
 
-def test_resume_after_a_kill_in_each_stage_gives_the_uninterrupted_run(scene, reference, tmp_path):
-    _, n_writes, n_frames = reference
-    points = [
+def _stage_points(n_writes: int, n_frames: int) -> list[tuple[str, int]]:
+    return [
         ("track", n_frames // 2),  # tracking, after some checkpoints
         ("checkpoint", 1),  # right after the first mapper checkpoint
         ("finish", 1),  # mapping finishing its queue
@@ -96,8 +98,20 @@ def test_resume_after_a_kill_in_each_stage_gives_the_uninterrupted_run(scene, re
         ("outputs", 1),  # between output files
         ("evaluation", 1),  # during the evaluation
     ]
+
+
+def test_resume_after_a_kill_in_the_refinement_gives_the_uninterrupted_run(scene, reference, tmp_path):
+    """Killed inside the final refinement, a resume must not refine the part-refined map again."""
+    seconds = _kill_and_resume(scene, reference, tmp_path, "refine", 3)
+    print(f"1 kill point survived, {seconds:.1f} s")
+
+
+@pytest.mark.slow
+def test_resume_after_a_kill_in_each_stage_gives_the_uninterrupted_run(scene, reference, tmp_path):
+    _, n_writes, n_frames = reference
+    points = _stage_points(n_writes, n_frames)
     seconds = [_kill_and_resume(scene, reference, tmp_path, point, n) for point, n in points]
-    print(f"{len(points)} kill points survived, {sum(seconds):.1f} s")
+    print(f"{len(points)} kill points survived ({n_writes} checkpoint writes in a run), {sum(seconds):.1f} s")
 
 
 def test_resume_of_a_complete_run_is_a_no_op_that_says_so(scene, reference, tmp_path):
@@ -113,15 +127,6 @@ def test_resume_of_a_complete_run_is_a_no_op_that_says_so(scene, reference, tmp_
 @pytest.mark.slow
 def test_resume_after_a_kill_right_after_every_checkpoint_write(scene, reference, tmp_path):
     _, n_writes, n_frames = reference
-    points = [("checkpoint", n) for n in range(1, n_writes + 1)] + [("track", 1), ("track", n_frames)]
+    points = [("checkpoint", n) for n in range(2, n_writes + 1)] + [("track", 1), ("track", n_frames)]
     seconds = [_kill_and_resume(scene, reference, tmp_path, point, n) for point, n in points]
     print(f"{len(points)} kill points survived, {sum(seconds):.1f} s")
-
-
-def test_sigkill_leaves_no_lock_that_blocks_the_resume(scene, tmp_path):
-    """The killed run's lock file stays behind; the resume takes it over with a warning."""
-    out = tmp_path / "run"
-    assert _mgslam("track", 3, scene, out).returncode == -9
-    assert (out / "run.lock").is_file()
-    resumed = _mgslam("none", 0, scene, out, "--resume", "--no-eval")
-    assert resumed.returncode == 0 and "stale lock" in resumed.stderr

@@ -92,8 +92,8 @@ class Checkpoint:
         else:
             self.save(state)
 
-    def load(self) -> CheckpointState | None:
-        """The saved state, or None when there is none.
+    def load(self, *, with_mapper: bool = True) -> CheckpointState | None:
+        """The saved state (without its mapper state unless ``with_mapper``), or None when there is none.
 
         Raises:
             CheckpointError: the file is corrupt, of another version, or of the old pickle kind.
@@ -102,7 +102,7 @@ class Checkpoint:
         refuse_legacy_checkpoint(self.root)
         if not self.path.is_file():
             return None
-        data = read_checkpoint(self.path, tensor_from_array=_tensor)
+        data = read_checkpoint(self.path, tensor_from_array=_tensor, meta_only=not with_mapper)
         meta = data.meta
         if meta.get("config_yaml") != dump_yaml(self.config):
             raise ConfigError(

@@ -148,6 +148,8 @@ class SlamSystem:
         if not todo:
             logger.info("%s: every stage is done; nothing to resume", self.run_dir.root)
             return self._saved_summary()
+        if self._state.n_messages and self.mapper is not None and "mapping" in self.stages_run:
+            self._restore_mapper()
         atomic_write_text(self.run_dir.config, dump_yaml(self.config))
         self._start = time.perf_counter()
         try:
@@ -162,23 +164,27 @@ class SlamSystem:
         return self._summary if self._summary is not None else self._saved_summary()
 
     def _restore(self, resume: bool) -> None:
+        """The checkpoint's stages and message count (the mapper state is read when needed)."""
         if not resume:
             self.checkpoint.clear()
             return
         if self.config.mode != "offline":
             raise MgslamError("--resume needs mode offline (realtime runs are not deterministic)")
-        state = self.checkpoint.load()
+        state = self.checkpoint.load(with_mapper=False)
         if state is None:
             logger.warning("no checkpoint in %s: starting from the first frame", self.checkpoint.root)
             return
-        if self.mapper is not None and state.mapper_state is not None:
-            self.mapper.load_state_dict(state.mapper_state)
         logger.info(
-            "resuming: %d mapping messages restored, stages done: %s",
+            "resuming: %d mapping messages in the checkpoint, stages done: %s",
             state.n_messages, ", ".join(state.stages_done) or "none",
         )
         self._state = state
         self._restored_messages = state.n_messages
+
+    def _restore_mapper(self) -> None:
+        state = self.checkpoint.load()
+        if state.mapper_state is not None:
+            self.mapper.load_state_dict(state.mapper_state)
 
     def _mark_done(self, name: str) -> None:
         """Adds ``name`` to the checkpoint's stages, with the mapper state where it changed."""
