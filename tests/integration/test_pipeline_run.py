@@ -100,6 +100,12 @@ def test_realtime_mode_maps_every_keyframe_and_refuses_resume(small_room, tmp_pa
     assert summary.n_gaussians > 0 and summary.n_lost < summary.n_frames // 4
     metrics = run_dir.read_metrics()
     assert metrics["mapping"]["keyframes_mapped"] == summary.n_keyframes + summary.n_mapping_frames
+    # Whether tracking kept up with the 30 Hz sensor is said, in the summary line and metrics.json.
+    realtime = metrics["realtime"]
+    assert realtime["real_time_factor"] > 0 and realtime["dropped_frames"] == 0
+    assert 0 <= realtime["frames_late"] <= summary.n_frames and realtime["max_backlog_frames"] >= 0
+    assert f"real-time factor {realtime['real_time_factor']:.2f}" in summary.line()
+    assert f"{realtime['frames_late']} frames late" in summary.line()
     # Memory is sampled every MEMORY_EVERY_FRAMES frames: frame 0 only on this 40-frame run.
     memory = metrics["memory"]
     assert [s["frame_index"] for s in memory["samples"]] == list(range(0, 40, MEMORY_EVERY_FRAMES))
@@ -113,3 +119,35 @@ def test_realtime_mode_maps_every_keyframe_and_refuses_resume(small_room, tmp_pa
     assert heldout.true_depth_l1_cm == pytest.approx(heldout.depth_l1_cm, abs=0.05)
     with pytest.raises(MgslamError, match="offline"):
         SlamSystem(sequence, _config(mode="realtime"), run_dir).run(resume=True, show_progress=False)
+
+
+def test_ctrl_c_in_the_refinement_then_resume_refines_from_the_checkpoint_not_the_part_refined_map(
+    small_room, tmp_path, monkeypatch
+):
+    from mgslam.mapping import Mapper
+
+    sequence = open_sequence(small_room)
+    full = RunDirectory(tmp_path / "full")
+    SlamSystem(sequence, _config(), full).run(show_progress=False)
+
+    original = Mapper.refine
+
+    def refine_then_ctrl_c(self, n_iters=None):
+        original(self, 3)  # part of the refinement, then Ctrl-C
+        raise KeyboardInterrupt
+
+    part = RunDirectory(tmp_path / "part")
+    monkeypatch.setattr(Mapper, "refine", refine_then_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        SlamSystem(sequence, _config(), part).run(show_progress=False)
+    monkeypatch.setattr(Mapper, "refine", original)
+    assert part.read_metrics()["run"]["complete"] is False and part.map_ply.is_file()
+    system = SlamSystem(sequence, _config(), part)
+    system.run(resume=True, show_progress=False)
+    assert system.stages_run == ["mapping", "refinement", "outputs"]
+    assert part.map_ply.read_bytes() == full.map_ply.read_bytes()
+    assert part.read_metrics()["run"]["complete"] is True
+    # And a resume of the complete run leaves the good map alone.
+    again = SlamSystem(sequence, _config(), part)
+    again.run(resume=True, show_progress=False)
+    assert again.stages_run == [] and part.map_ply.read_bytes() == full.map_ply.read_bytes()

@@ -99,3 +99,36 @@ def test_eval_traj_bad_input_is_one_line_and_exit_2(trajectories, tmp_path, caps
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and expected in lines[0] and lines[0].startswith("mgslam eval: error:")
     assert captured.out == ""
+
+
+def _read_only(monkeypatch):
+    """Makes writing the plot fail as in a read-only folder (the tests may run as root)."""
+    import mgslam.eval.plots as plots
+
+    def refuse(path, data):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(plots, "atomic_write_bytes", refuse)
+
+
+def test_eval_traj_prints_the_ate_first_and_skips_an_unwritable_default_plot(
+    trajectories, tmp_path, capsys, caplog, monkeypatch
+):
+    gt, est = trajectories
+    _read_only(monkeypatch)
+    assert main(["eval", "traj", str(gt), str(est), "--json", str(tmp_path / "out.json")]) == 0
+    out = capsys.readouterr().out
+    assert "ATE [cm]" in out and "plot              skipped (not writable)" in out
+    assert "cannot write the plot (Permission denied); skipped" in caplog.text
+    assert json.loads((tmp_path / "out.json").read_text())["plot"] is None
+
+
+def test_eval_traj_with_an_unwritable_plot_asked_for_prints_the_ate_then_fails(
+    trajectories, tmp_path, capsys, monkeypatch
+):
+    gt, est = trajectories
+    _read_only(monkeypatch)
+    assert main(["eval", "traj", str(gt), str(est), "--plot", str(tmp_path / "p.png")]) == 2
+    captured = capsys.readouterr()
+    assert "ATE [cm]" in captured.out
+    assert "p.png: cannot write the plot (Permission denied)" in captured.err
