@@ -304,7 +304,8 @@ class Mapper:
             write_gaussian_ply(path, self.gaussian_map.to_arrays())
 
     def state_dict(self) -> dict:
-        """Everything needed to resume mapping bit-exactly (``torch.save`` it)."""
+        """Everything needed to resume mapping bit-exactly: nested dicts and lists of tensors, arrays
+        and numbers (:mod:`mgslam.io.checkpoint_file` stores it without a pickle)."""
         with self._lock:
             return {
                 "config": config_to_dict(self.config),

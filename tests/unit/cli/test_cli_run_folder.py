@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import json
 import pickle
-import subprocess
-import sys
 
 import pytest
+from tests.unit.io.lock_holder import held_lock
 
 from mgslam.cli import main
 from mgslam.datasets.synthetic import SynthConfig, synthesize
@@ -63,19 +62,10 @@ def test_a_resume_of_a_complete_run_says_so_and_changes_nothing(tiny, tmp_path, 
 def test_a_run_folder_in_use_is_refused_with_the_owners_pid(tiny, tmp_path, capsys):
     out = tmp_path / "run"
     out.mkdir()
-    holder = subprocess.Popen(
-        [sys.executable, "-c", "import time; from mgslam.io.run_lock import RunLock\n"
-         f"with RunLock({str(out / 'run.lock')!r}):\n    print('locked', flush=True); time.sleep(60)"],
-        stdout=subprocess.PIPE, text=True,
-    )
-    try:
-        assert holder.stdout.readline().strip() == "locked"
+    with held_lock(out / "run.lock") as holder:
         assert _run(tiny, out) == 2
         err = capsys.readouterr().err
         assert f"in use by another mgslam process (pid {holder.pid}" in err
-    finally:
-        holder.kill()
-        holder.wait()
     assert not (out / "trajectory.txt").exists()
 
 

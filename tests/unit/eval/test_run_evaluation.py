@@ -1,7 +1,7 @@
 import json
 import math
 import shutil
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -301,3 +301,28 @@ def test_a_corrupt_metrics_json_is_rebuilt_with_the_runs_sections_and_the_evalua
     assert set(rebuilt) == set(run_sections) | {"evaluation"}
     assert rebuilt["run"] == run_sections["run"] and rebuilt["timings_ms"] == run_sections["timings_ms"]
     assert rebuilt["evaluation"]["run"]["completeness"] == evaluation.run.completeness == "complete"
+
+
+@dataclass
+class _CountSection:
+    """A further evaluation section, as the structure or mesh evaluations add theirs."""
+
+    n_views: int
+    key: str = "view_count"
+    title: str = "View count"
+
+    def to_dict(self) -> dict:
+        return {"n_views": self.n_views}
+
+
+def test_a_further_section_is_one_evaluator_and_one_report_function(tmp_path, sequence, monkeypatch):
+    from mgslam.eval import report, run_evaluation
+
+    root = write_run(tmp_path / "run")
+    monkeypatch.setattr(run_evaluation, "SECTION_EVALUATORS", [lambda run, seq: _CountSection(len(seq))])
+    monkeypatch.setitem(report.SECTION_REPORTS, "view_count", lambda s: f"<h2>{s.title}: {s.n_views}</h2>")
+    evaluation = evaluate_run(root, sequence, localize_iters=0)
+    stored = json.loads((root / "metrics.json").read_text())["evaluation"]
+    assert stored["sections"] == ["view_count"] and stored["view_count"] == {"n_views": N_FRAMES}
+    assert "View count: see metrics.json 'view_count'" in format_run_evaluation(evaluation)
+    assert f"<h2>View count: {N_FRAMES}</h2>" in write_report(root, evaluation, sequence).read_text()

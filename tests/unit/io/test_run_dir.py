@@ -5,10 +5,9 @@ from __future__ import annotations
 import json
 import os
 import stat
-import subprocess
-import sys
 
 import pytest
+from tests.unit.io.lock_holder import held_lock
 
 from mgslam.io.checkpoint_file import write_checkpoint
 from mgslam.io.run_dir import RUN_COMPLETE, RUN_PARTIAL, RUN_UNKNOWN, RunDirectory, RunFolderError
@@ -18,18 +17,8 @@ from mgslam.utils.atomic import FILE_MODE, atomic_write_text
 
 def test_a_second_owner_is_refused_with_the_first_ones_pid(tmp_path):
     run = RunDirectory(tmp_path / "run")
-    holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time; from mgslam.io.run_lock import RunLock\n"
-         f"with RunLock({str(run.lock)!r}):\n    print('locked', flush=True); time.sleep(60)"],
-        stdout=subprocess.PIPE, text=True,
-    )
-    try:
-        assert holder.stdout.readline().strip() == "locked"
-        with pytest.raises(RunLockedError, match=f"pid {holder.pid}"):
-            RunLock(run.lock).acquire()
-    finally:
-        holder.kill()
-        holder.wait()
+    with held_lock(run.lock) as holder, pytest.raises(RunLockedError, match=f"pid {holder.pid}"):
+        RunLock(run.lock).acquire()
     # The holder died without releasing: its lock is stale and taken over.
     with RunLock(run.lock):
         assert f"pid {os.getpid()}" in run.lock.read_text()

@@ -1,4 +1,3 @@
-import io
 from dataclasses import replace
 
 import numpy as np
@@ -7,6 +6,7 @@ import torch
 
 from mgslam.config.mapping import MappingConfig
 from mgslam.geometry import exp_se3
+from mgslam.io.checkpoint_file import read_checkpoint, write_checkpoint
 from mgslam.io.ply_gaussians import SH_C0, read_gaussian_ply
 from mgslam.mapping import Mapper
 from mgslam.mapping.gaussian_map import PARAM_NAMES
@@ -51,17 +51,16 @@ def test_pose_update_moves_the_anchored_gaussians_with_their_keyframe(wall):
         assert float(diff.max()) < 0.01 and float(diff.mean()) < 1e-5, image
 
 
-def test_resume_from_a_checkpoint_gives_the_same_map(wall):
+def test_resume_from_a_checkpoint_gives_the_same_map(wall, tmp_path):
     full = Mapper(wall.camera, FAST, seed=3)
     for kf_id, x in enumerate([0.0, 0.1, 0.2]):
         add(full, wall, kf_id, x)
     first = Mapper(wall.camera, FAST, seed=3)
     add(first, wall, 0, 0.0)
-    buffer = io.BytesIO()
-    torch.save(first.state_dict(), buffer)
-    buffer.seek(0)
+    # Through the checkpoint file: plain arrays only, no pickle.
+    write_checkpoint(tmp_path / "c.npz", {}, first.state_dict())
     resumed = Mapper(wall.camera, FAST, seed=123)
-    resumed.load_state_dict(torch.load(buffer, weights_only=False))
+    resumed.load_state_dict(read_checkpoint(tmp_path / "c.npz", tensor_from_array=torch.from_numpy).tree)
     add(resumed, wall, 1, 0.1)
     add(resumed, wall, 2, 0.2)
     for name in PARAM_NAMES:
