@@ -4,6 +4,7 @@ rendering under the pinned protocol), merge the result into metrics.json and wri
 from __future__ import annotations
 
 import argparse
+import contextlib
 from pathlib import Path
 
 from mgslam.errors import ConfigError
@@ -58,9 +59,8 @@ def register(targets: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from mgslam.datasets import open_sequence
-    from mgslam.eval.report import write_report
-    from mgslam.eval.run_evaluation import evaluate_run, format_run_evaluation
-    from mgslam.mapping.localize import LOCALIZE_ITERS
+    from mgslam.io.run_dir import RunDirectory
+    from mgslam.io.run_lock import RunLock
     from mgslam.render import BACKENDS
 
     if args.backend not in BACKENDS:
@@ -68,6 +68,17 @@ def run(args: argparse.Namespace) -> int:
     if args.localize_iters is not None and args.localize_iters < 0:
         raise ConfigError(f"--localize-iters must be >= 0, got {args.localize_iters}")
     sequence = open_sequence(args.data, depth_scale=args.depth_scale)
+    run_dir = RunDirectory(args.run_dir, create=False)
+    # One process owns a run folder at a time: not while a run (or another evaluation) writes it.
+    with RunLock(run_dir.lock) if args.run_dir.is_dir() else contextlib.nullcontext():
+        return _evaluate(args, sequence)
+
+
+def _evaluate(args: argparse.Namespace, sequence) -> int:
+    from mgslam.eval.report import write_report
+    from mgslam.eval.run_evaluation import evaluate_run, format_run_evaluation
+    from mgslam.mapping.localize import LOCALIZE_ITERS
+
     evaluation = evaluate_run(
         args.run_dir,
         sequence,

@@ -1,6 +1,7 @@
 import json
 
 from tests.unit.eval.tiny_run import N_HELDOUT, write_dataset, write_run
+from tests.unit.io.lock_holder import held_lock
 
 from mgslam.cli import main
 
@@ -38,3 +39,12 @@ def test_eval_run_localize_iters_sets_the_heldout_localisation(tmp_path, capsys)
     assert groups["heldout_views"]["n"] == 0 and groups["heldout_at_gt_pose"]["n"] == N_HELDOUT
     assert main(["eval", "run", str(run), str(data), "--localize-iters", "-1", "--no-report"]) == 2
     assert "--localize-iters must be >= 0" in capsys.readouterr().err
+
+
+def test_eval_run_refuses_a_run_folder_in_use(tmp_path, capsys):
+    data, run = write_dataset(tmp_path / "data", heldout=False), write_run(tmp_path / "run")
+    before = (run / "metrics.json").read_bytes()
+    with held_lock(run / "run.lock") as holder:
+        assert main(["eval", "run", str(run), str(data), "--no-report"]) == 2
+    assert f"in use by another mgslam process (pid {holder.pid}" in capsys.readouterr().err
+    assert (run / "metrics.json").read_bytes() == before
