@@ -123,6 +123,12 @@ class RunDirectory:
                     path.unlink()
         self.checkpoint_dir.mkdir(exist_ok=True)
 
+    def forget_results(self) -> None:
+        """Deletes metrics.json and report.html (a new run's are not merged with an older run's)."""
+        for path in (self.metrics, self.report):
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
+
     def remove_temporaries(self) -> None:
         """Deletes temporary files that a killed atomic write left behind."""
         for folder in (self.root, self.checkpoint_dir):

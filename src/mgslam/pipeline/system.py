@@ -165,8 +165,9 @@ class SlamSystem:
 
     def _restore(self, resume: bool) -> None:
         """The checkpoint's stages and message count (the mapper state is read when needed)."""
-        if not resume:
+        if not resume:  # a new run: nothing of an older one in this folder is kept
             self.checkpoint.clear()
+            self.run_dir.forget_results()
             return
         if self.config.mode != "offline":
             raise MgslamError("--resume needs mode offline (realtime runs are not deterministic)")

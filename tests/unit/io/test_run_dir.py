@@ -120,3 +120,13 @@ def test_completeness_comes_from_the_checkpoint_then_metrics(tmp_path):
     assert run.completeness() == RUN_PARTIAL
     write_checkpoint(run.checkpoint_file, {"complete": True})
     assert run.completeness() == RUN_COMPLETE
+
+
+def test_a_new_run_forgets_the_results_of_an_older_one(tmp_path):
+    run = RunDirectory(tmp_path / "run")
+    run.write_run_metrics({"run": {"n_frames": 3}, "mapping": {"n_gaussians": 10}})
+    run.write_evaluation({"ate": 1.0})
+    run.report.write_text("<html>")
+    run.forget_results()
+    run.write_run_metrics({"run": {"n_frames": 4}})  # a tracking-only run: no stale mapping section
+    assert run.read_metrics() == {"run": {"n_frames": 4}} and not run.report.exists()
