@@ -35,3 +35,12 @@ endif()
 target_compile_options(_core PRIVATE -O3 -fno-math-errno -Wall -Wextra -Wno-unused-parameter)
 
 install(TARGETS _core LIBRARY DESTINATION mgslam)
+
+# `make sanitize`: AddressSanitizer + UndefinedBehaviorSanitizer build in its own build folder
+# (build/sanitize); every finding aborts the process. The Python process preloads libasan.
+option(MGSLAM_SANITIZE "build the native core with -fsanitize=address,undefined" OFF)
+if(MGSLAM_SANITIZE)
+  target_compile_options(_core PRIVATE -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined
+                                       -fno-sanitize-recover=all)
+  target_link_options(_core PRIVATE -fsanitize=address,undefined)
+endif()

@@ -10,7 +10,7 @@ PACKAGE_FILES := $(shell find src/mgslam -name '*.py' 2>/dev/null)
 # System packages the native build and open3d (libusb) need (Debian names).
 SYSTEM_PACKAGES := libeigen3-dev libusb-1.0-0
 
-.PHONY: setup build demo test test-all bench lint clean
+.PHONY: setup build demo test test-all bench lint sanitize clean
 
 setup: $(VENV)/.setup-stamp $(VENV)/.native-stamp
 
@@ -52,6 +52,21 @@ bench: setup
 lint: setup
 	$(VENV)/bin/ruff check src tests benchmarks
 	$(VENV)/bin/lint-imports
+
+# The native core built with ASan + UBSan in build/sanitize (the installed one is untouched), then the
+# native-op twin tests against it: mgslam.ops.native loads it through MGSLAM_CORE_PATH; libasan is
+# preloaded into Python with libstdc++ (ASan's __cxa_throw interceptor must find it at start-up); any
+# finding aborts the run. Leak checks are off (CPython never frees everything).
+SANITIZE_DIR := build/sanitize
+SANITIZE_TESTS ?= tests/unit/ops tests/unit/render
+sanitize: setup
+	$(VENV)/bin/cmake -S . -B $(SANITIZE_DIR) -G Ninja -DCMAKE_MAKE_PROGRAM=$(abspath $(VENV)/bin/ninja) \
+	  -DPython_EXECUTABLE=$(abspath $(PY)) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMGSLAM_SANITIZE=ON >/dev/null
+	$(VENV)/bin/cmake --build $(SANITIZE_DIR)
+	MGSLAM_CORE_PATH=$$(ls $(abspath $(SANITIZE_DIR))/_core*.so) \
+	  LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libstdc++.so)" \
+	  ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
+	  $(PY) -m pytest -q -p no:cacheprovider $(SANITIZE_TESTS)
 
 clean:
 	rm -rf build $(VENV) .pytest_cache

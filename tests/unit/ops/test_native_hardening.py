@@ -193,7 +193,15 @@ def test_projection_search_huge_radius_and_bad_keypoints_match_the_twin(rng):
 # ---- out of memory --------------------------------------------------------------------------------
 
 
-def test_out_of_memory_in_the_tile_kernels_is_a_memory_error(tmp_path):
+def _asan_loaded() -> bool:
+    try:
+        return "libasan" in open("/proc/self/maps").read()
+    except OSError:  # pragma: no cover - not Linux
+        return False
+
+
+@pytest.mark.skipif(_asan_loaded(), reason="AddressSanitizer aborts on a failed operator new by design")
+def test_out_of_memory_in_the_tile_kernels_is_a_memory_error():
     """Per-thread scratch used to be allocated inside the OpenMP region: std::bad_alloc there ends the
     process (std::terminate). Under an address-space limit the call must raise MemoryError instead."""
     script = textwrap.dedent(
