@@ -38,9 +38,10 @@ install(TARGETS _core LIBRARY DESTINATION mgslam)
 
 # `make sanitize`: AddressSanitizer + UndefinedBehaviorSanitizer build in its own build folder
 # (build/sanitize); every finding aborts the process. The Python process preloads libasan.
+# float-cast-overflow is named: GCC leaves it out of -fsanitize=undefined.
 option(MGSLAM_SANITIZE "build the native core with -fsanitize=address,undefined" OFF)
 if(MGSLAM_SANITIZE)
-  target_compile_options(_core PRIVATE -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined
+  target_compile_options(_core PRIVATE -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined,float-cast-overflow
                                        -fno-sanitize-recover=all)
-  target_link_options(_core PRIVATE -fsanitize=address,undefined)
+  target_link_options(_core PRIVATE -fsanitize=address,undefined,float-cast-overflow)
 endif()
