@@ -1,4 +1,4 @@
-"""`mgslam run` / `mgslam demo` with --config: a partial file onto its preset, overrides saved with the run."""
+"""`mgslam run` / `mgslam demo` --config: a partial file onto its preset, overrides saved with the run."""
 
 from __future__ import annotations
 
