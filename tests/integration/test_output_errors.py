@@ -48,7 +48,8 @@ def test_a_failed_write_says_what_was_kept_and_what_is_missing(small_room, tmp_p
     assert main(["run", str(small_room), "--no-map", "--no-eval", "--out", str(out), "--no-progress"]) == 2
     assert _error_line(capsys) == (
         f"mgslam run: error: {out / 'keyframes.txt'}: cannot write (no space left on the device); kept in "
-        f"{out}: config.yaml, trajectory.txt, tracking_states.txt; not written: keyframes.txt, metrics.json; "
+        f"{out}: config.yaml, checkpoint.npz, trajectory.txt, tracking_states.txt; not written: keyframes.txt, "
+        "metrics.json; "
         "make room, then continue with --resume"
     )
     _check_complete(out)
@@ -81,6 +82,9 @@ def test_a_really_full_disk(small_room, full_disk, capsys):
     )
     assert match, line
     kept, missing = match.group(2).split(", "), match.group(3).split(", ")
-    assert os.path.basename(match.group(1)) in missing and "report.html" in missing
-    assert all((out / name).is_file() for name in kept if name != "nothing")
+    failed = os.path.basename(match.group(1))
+    # the checkpoint is rewritten after each stage: its previous (complete) version is kept
+    assert (failed in missing or failed == "checkpoint.npz") and "report.html" in missing
+    kept_paths = [out / "checkpoint" / name if name == "checkpoint.npz" else out / name for name in kept]
+    assert all(path.is_file() for path in kept_paths if path.name != "nothing")
     _check_complete(out)
