@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "optim/depth_term.h"
 #include "optim/problem.h"
 #include "optim/projection_search.h"
 
@@ -27,6 +28,9 @@ using Int = nb::ndarray<int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using Desc = nb::ndarray<const uint8_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 using CFloat2 = nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 using CFloat1 = nb::ndarray<const float, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using CFloat3 = nb::ndarray<const float, nb::ndim<3>, nb::c_contig, nb::device::cpu>;
+using CFloat4 = nb::ndarray<const float, nb::ndim<4>, nb::c_contig, nb::device::cpu>;
+using CPoses = nb::ndarray<const double, nb::ndim<3>, nb::c_contig, nb::device::cpu>;
 
 void require(bool ok, const char* what) {
   if (!ok) throw nb::value_error(what);
@@ -61,6 +65,45 @@ nb::dict stats_dict(const OptimStats& st) {
   d["final_cost"] = st.final_cost;
   d["n_inliers"] = st.n_inliers;
   d["n_outliers"] = st.n_outliers;
+  d["min_eigenvalue"] = st.min_eigenvalue;
+  d["depth_inliers"] = st.depth_inliers;
+  d["depth_points"] = st.depth_points;
+  return d;
+}
+
+// Checks the dense-term arrays and wraps them (no copies; the poses are read into R, t).
+DepthTerm make_depth_term(const DepthSettings& cfg, CFloat2 points, CFloat2 normals, CFloat1 sigma, CInt level,
+                          CFloat4 vertex,
+                          CFloat4 normal, CFloat3 target_sigma, CPoses kf_from_world, CArr<1> intrinsics) {
+  const int64_t n = points.shape(0), k = vertex.shape(0);
+  require(points.shape(1) == 3 && normals.shape(0) == n && normals.shape(1) == 3 && sigma.shape(0) == n &&
+              level.shape(0) == n,
+          "depth term: source points and normals N x 3 with N sigmas and N levels");
+  require(vertex.shape(3) == 3 && normal.shape(0) == k && normal.shape(1) == vertex.shape(1) &&
+              normal.shape(2) == vertex.shape(2) && normal.shape(3) == 3 && target_sigma.shape(0) == k &&
+              target_sigma.shape(1) == vertex.shape(1) && target_sigma.shape(2) == vertex.shape(2),
+          "depth term: target vertex and normal maps K x H x W x 3, sigma K x H x W");
+  require(kf_from_world.shape(0) == k && kf_from_world.shape(1) == 4 && kf_from_world.shape(2) == 4,
+          "depth term: one 4 x 4 kf_from_world per target");
+  require(intrinsics.shape(0) == 4, "depth term: target intrinsics are (fx, fy, cx, cy)");
+  for (int64_t i = 0; i < n; ++i)
+    require(level(i) >= 0 && level(i) < 16, "depth term: source levels must lie in 0 .. 15");
+  DepthTerm d;
+  d.cfg = cfg;
+  d.src = DepthSources{n, points.data(), normals.data(), sigma.data(), level.data()};
+  d.tgt.n = k;
+  d.tgt.height = vertex.shape(1);
+  d.tgt.width = vertex.shape(2);
+  d.tgt.fx = intrinsics(0);
+  d.tgt.fy = intrinsics(1);
+  d.tgt.cx = intrinsics(2);
+  d.tgt.cy = intrinsics(3);
+  d.tgt.vertex = vertex.data();
+  d.tgt.normal = normal.data();
+  d.tgt.sigma = target_sigma.data();
+  d.tgt.R.resize(k);
+  d.tgt.t.resize(k);
+  for (int64_t i = 0; i < k; ++i) read_pose(kf_from_world.data() + 16 * i, d.tgt.R[i], d.tgt.t[i]);
   return d;
 }
 
@@ -114,11 +157,55 @@ void bind_optim(nb::module_& m) {
       .def_rw("robust_rounds", &Settings::robust_rounds)
       .def_rw("num_threads", &Settings::num_threads);
 
+  nb::class_<DepthSettings>(m, "DepthSettings", "Settings of the dense point-to-plane term (csrc/optim/depth_term.h).")
+      .def(nb::init<>())
+      .def_rw("weight", &DepthSettings::weight)
+      .def_rw("gate_m", &DepthSettings::gate_m)
+      .def_rw("huber_delta", &DepthSettings::huber_delta)
+      .def_rw("normal_cos", &DepthSettings::normal_cos)
+      .def_rw("coarse_rounds", &DepthSettings::coarse_rounds)
+      .def_rw("num_threads", &DepthSettings::num_threads);
+
+  m.def(
+      "depth_residuals",
+      [](const DepthSettings& cfg, CArr<2> cam_from_world, CFloat2 points, CFloat2 normals, CFloat1 sigma, CInt level,
+         CFloat4 vertex, CFloat4 normal, CFloat3 target_sigma, CPoses kf_from_world, CArr<1> intrinsics, double gate_m, Arr<1> residual,
+         Arr<1> info, Arr<2> jacobian, Int target, Flags inlier) {
+        const DepthTerm d =
+            make_depth_term(cfg, points, normals, sigma, level, vertex, normal, target_sigma, kf_from_world, intrinsics);
+        const int64_t n = d.src.n;
+        require(cam_from_world.shape(0) == 4 && cam_from_world.shape(1) == 4, "depth_residuals: cam_from_world 4x4");
+        require(residual.shape(0) == n && info.shape(0) == n && jacobian.shape(0) == n && jacobian.shape(1) == 6 &&
+                    target.shape(0) == n && inlier.shape(0) == n,
+                "depth_residuals: outputs N, N, N x 6, N, N");
+        Mat3 R;
+        Vec3 t;
+        read_pose(cam_from_world.data(), R, t);
+        const Mat3 Rt = R.transpose();
+        DepthEval e;
+        for (int64_t i = 0; i < n; ++i) {
+          eval_depth_point(d, i, R, Rt, t, gate_m, e);
+          residual(i) = e.r;
+          info(i) = e.info;
+          for (int c = 0; c < 6; ++c) jacobian(i, c) = e.J(c);
+          target(i) = e.associated ? e.target : -1;
+          inlier(i) = e.inlier;
+        }
+      },
+      nb::arg("settings"), nb::arg("cam_from_world"), nb::arg("points"), nb::arg("normals"), nb::arg("sigma"),
+      nb::arg("level"),
+      nb::arg("vertex"), nb::arg("normal"), nb::arg("target_sigma"), nb::arg("kf_from_world"),
+      nb::arg("intrinsics"), nb::arg("gate_m"), nb::arg("residual"), nb::arg("info"), nb::arg("jacobian"),
+      nb::arg("target"), nb::arg("inlier"),
+      "Point-to-plane residuals of every source point at one pose (tests; see mgslam.ops.optim).");
+
   m.def(
       "optimize_pose",
       [](const Settings& s, Arr<2> cam_from_world, CArr<2> points_in_world, CArr<2> point_obs, CArr<1> point_info,
          Flags point_inlier, CArr<2> lines_in_world, CArr<2> line_obs_2d, CArr<1> line_info_2d, CArr<2> line_obs_3d,
-         CArr<1> line_info_3d, Flags line_inlier) {
+         CArr<1> line_info_3d, Flags line_inlier, const DepthSettings& depth_cfg, CFloat2 depth_points,
+         CFloat2 depth_normals, CFloat1 depth_sigma, CInt depth_level, CFloat4 target_vertex, CFloat4 target_normal, CFloat3 target_sigma,
+         CPoses kf_from_world, CArr<1> target_intrinsics) {
         const int64_t n = points_in_world.shape(0), l = lines_in_world.shape(0);
         require(cam_from_world.shape(0) == 4 && cam_from_world.shape(1) == 4, "optimize_pose: cam_from_world must be 4x4");
         require(points_in_world.shape(1) == 3 && point_obs.shape(0) == n && point_obs.shape(1) == 3 &&
@@ -128,6 +215,9 @@ void bind_optim(nb::module_& m) {
                     line_info_2d.shape(0) == l && line_obs_3d.shape(0) == l && line_obs_3d.shape(1) == 6 &&
                     line_info_3d.shape(0) == l && line_inlier.shape(0) == l,
                 "optimize_pose: line arrays must be M x 6, M x 3, M, M x 6, M, M");
+        const DepthTerm depth = make_depth_term(depth_cfg, depth_points, depth_normals, depth_sigma, depth_level,
+                                                target_vertex,
+                                                target_normal, target_sigma, kf_from_world, target_intrinsics);
         nb::gil_scoped_release release;
         std::vector<Vec3> lms(n + 2 * l);
         for (int64_t i = 0; i < n; ++i) lms[i] = Vec3(points_in_world.data() + 3 * i);
@@ -146,7 +236,8 @@ void bind_optim(nb::module_& m) {
         Mat3 R;
         Vec3 t;
         read_pose(cam_from_world.data(), R, t);
-        const OptimStats st = optimize_pose(s, blocks, lms.data(), R, t, static_cast<int>(n + l), owners.data());
+        const OptimStats st =
+            optimize_pose(s, blocks, lms.data(), R, t, static_cast<int>(n + l), owners.data(), &depth);
         write_pose(R, t, cam_from_world.data());
         for (int64_t i = 0; i < n; ++i) point_inlier(i) = owners[i];
         for (int64_t i = 0; i < l; ++i) line_inlier(i) = owners[n + i];
@@ -156,8 +247,13 @@ void bind_optim(nb::module_& m) {
       nb::arg("settings"), nb::arg("cam_from_world"), nb::arg("points_in_world"), nb::arg("point_obs"),
       nb::arg("point_info"), nb::arg("point_inlier"), nb::arg("lines_in_world"), nb::arg("line_obs_2d"),
       nb::arg("line_info_2d"), nb::arg("line_obs_3d"), nb::arg("line_info_3d"), nb::arg("line_inlier"),
-      "Pose-only LM (float64 arrays; see mgslam.ops.optim.optimize_pose). Writes cam_from_world and the "
-      "inlier flags in place; returns a dict of statistics.");
+      nb::arg("depth_settings"), nb::arg("depth_points"), nb::arg("depth_normals"), nb::arg("depth_sigma"),
+      nb::arg("depth_level"),
+      nb::arg("target_vertex"), nb::arg("target_normal"), nb::arg("target_sigma"), nb::arg("kf_from_world"),
+      nb::arg("target_intrinsics"),
+      "Pose-only LM (float64 arrays; the dense depth term float32, empty = off; see "
+      "mgslam.ops.optim.optimize_pose). Writes cam_from_world and the inlier flags in place; returns a dict "
+      "of statistics.");
 
   m.def(
       "local_bundle_adjustment",

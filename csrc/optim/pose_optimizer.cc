@@ -1,7 +1,10 @@
-// Pose-only Levenberg-Marquardt with Huber loss and ORB-SLAM-style chi-square rejection rounds.
+// Pose-only Levenberg-Marquardt with Huber loss and ORB-SLAM-style chi-square rejection rounds,
+// optionally with the dense point-to-plane term (depth_term.h) in the same problem.
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 
+#include "optim/depth_term.h"
 #include "optim/problem.h"
 
 namespace mgslam::optim {
@@ -10,9 +13,12 @@ namespace {
 // An LM round stops once an accepted step lowers the cost by less than this fraction.
 constexpr double kRelativeDecrease = 1e-6;
 
-// Robust cost at (R, t) over the active blocks; fills H, g when given.
+// Robust cost at (R, t) over the active blocks and, when depth is given, the dense term at its
+// level; fills H, g when given.
 double accumulate(const Settings& s, const std::vector<Block>& blocks, const std::vector<uint8_t>& active,
-                  const Vec3* lms, const Mat3& R, const Vec3& t, bool robust, Mat6* H, Vec6* g) {
+                  const Vec3* lms, const Mat3& R, const Vec3& t, bool robust, Mat6* H, Vec6* g,
+                  const DepthTerm* depth = nullptr, int level = 0, int* depth_inliers = nullptr,
+                  int* depth_points = nullptr) {
   double cost = 0.0;
   if (H) H->setZero();
   if (g) g->setZero();
@@ -28,22 +34,25 @@ double accumulate(const Settings& s, const std::vector<Block>& blocks, const std
       *g += (lin.w_info * lin.ev.e[r]) * j;
     }
   }
+  if (depth) cost += accumulate_depth(*depth, R, t, level, robust, H, g, depth_inliers, depth_points);
   return cost;
 }
 
 }  // namespace
 
 OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, const Vec3* lms, Mat3& R, Vec3& t,
-                         int n_owners, uint8_t* owner_inlier) {
+                         int n_owners, uint8_t* owner_inlier, const DepthTerm* depth_term) {
   OptimStats st;
+  const DepthTerm* depth = depth_term && depth_term->enabled() ? depth_term : nullptr;
   std::vector<uint8_t> candidate(blocks.size()), active(blocks.size());
   for (size_t i = 0; i < blocks.size(); ++i) candidate[i] = active[i] = owner_inlier[blocks[i].owner] != 0;
   BlockEval ev;
   for (int round = 0; round < s.rounds; ++round) {
     const bool robust = round < s.robust_rounds;
+    const int level = depth ? depth_level_of_round(*depth, round) : 0;
     Mat6 H, H_new;
     Vec6 g, g_new;
-    double cost = accumulate(s, blocks, active, lms, R, t, robust, &H, &g);
+    double cost = accumulate(s, blocks, active, lms, R, t, robust, &H, &g, depth, level);
     if (round == 0) st.initial_cost = cost;
     double lambda = 1e-5 * std::max(1.0, H.diagonal().maxCoeff());
     for (int it = 0; it < s.iterations; ++it) {
@@ -57,7 +66,8 @@ OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, co
         Mat3 R_new = R;
         Vec3 t_new = t;
         apply_left_twist(step, R_new, t_new);
-        const double cost_new = accumulate(s, blocks, active, lms, R_new, t_new, robust, &H_new, &g_new);
+        const double cost_new =
+            accumulate(s, blocks, active, lms, R_new, t_new, robust, &H_new, &g_new, depth, level);
         if (cost_new <= cost) {
           accepted = true;
           converged = cost - cost_new <= kRelativeDecrease * cost;
@@ -82,9 +92,15 @@ OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, co
       active[i] = ev.valid && ev.chi2 <= chi2_threshold(s, blocks[i]);
       n_active += active[i];
     }
-    if (n_active < 3) break;
+    if (n_active < 3 && !depth) break;
   }
   report_owners(blocks, candidate, active, n_owners, owner_inlier, st);
+  // How well the final inliers determine the pose: the smallest eigenvalue of J^T W J (plain
+  // least-squares weights, dense term at level 0).
+  Mat6 H;
+  Vec6 g;
+  accumulate(s, blocks, active, lms, R, t, false, &H, &g, depth, 0, &st.depth_inliers, &st.depth_points);
+  st.min_eigenvalue = Eigen::SelfAdjointEigenSolver<Mat6>(H, Eigen::EigenvaluesOnly).eigenvalues()(0);
   return st;
 }
 

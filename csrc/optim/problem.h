@@ -157,7 +157,15 @@ struct OptimStats {
   double final_cost = 0.0;   // robust cost at the end of the last round
   int n_inliers = 0;         // blocks whose chi2 passed in the last classification
   int n_outliers = 0;
+  // Pose optimisation only: the smallest eigenvalue of the Gauss-Newton Hessian (J^T W J over the
+  // final inliers and the dense term, twist (rho [m], phi [rad])) at the final pose; and the dense
+  // term's inlier and point counts at level 0 (0 without it).
+  double min_eigenvalue = 0.0;
+  int depth_inliers = 0;
+  int depth_points = 0;
 };
+
+struct DepthTerm;
 
 // Per-owner flags: in, nonzero = use the owner's blocks; out, 1 = the owner's primary (2D) block
 // passed its chi-square test in the last classification, or, for an owner without one, a
@@ -188,9 +196,10 @@ inline void report_owners(const std::vector<Block>& blocks, const std::vector<ui
   }
 }
 
-// Pose-only optimisation (landmarks fixed); R, t = cam_from_world, in/out.
+// Pose-only optimisation (landmarks fixed); R, t = cam_from_world, in/out. With a dense depth
+// term (depth_term.h) its residuals join the same LM problem; the sparse blocks may then be empty.
 OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, const Vec3* lms, Mat3& R, Vec3& t,
-                         int n_owners, uint8_t* owner_inlier);
+                         int n_owners, uint8_t* owner_inlier, const DepthTerm* depth = nullptr);
 
 // Local bundle adjustment over poses (R[i], t[i] = cam_from_world of pose i; fixed[i] != 0 keeps
 // it) and landmarks lms (world frame, in/out). Landmark normal equations are eliminated by the

@@ -18,6 +18,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from mgslam.config.base import check, doc_field
+from mgslam.config.depth_term import DepthTermConfig
 from mgslam.config.features import FeatureConfig, feature_preset
 from mgslam.errors import ConfigError
 
@@ -29,6 +30,15 @@ class TrackingConfig:
     features: FeatureConfig = field(
         default_factory=lambda: feature_preset("fast"),
         metadata={"doc": "point and line features (default: the 'fast' feature preset)"},
+    )
+    depth: DepthTermConfig = field(
+        default_factory=DepthTermConfig,
+        metadata={"doc": "the dense point-to-plane term of pose optimisation (depth alignment)"},
+    )
+    lost_min_eigenvalue: float = doc_field(
+        1e4,
+        "a frame is lost when the smallest eigenvalue of its pose problem's Hessian (1/m^2 and 1/rad^2) "
+        "falls below this: the pose is ill-determined (1e4 = about 1 cm / 0.6 deg standard deviation)",
     )
     use_line_reprojection: bool = doc_field(
         True, "use the 2D line reprojection error (when lines are extracted)"
@@ -163,6 +173,7 @@ class TrackingConfig:
         check(0 <= self.min_valid_depth_fraction < 1, o, "min_valid_depth_fraction", "must be in [0, 1)")
         check(self.min_image_std >= 0, o, "min_image_std", "must be >= 0")
         check(self.relocalisation_candidates >= 1, o, "relocalisation_candidates", "must be >= 1")
+        check(self.lost_min_eigenvalue >= 0, o, "lost_min_eigenvalue", "must be >= 0")
 
 
 def tracking_preset(name: str) -> TrackingConfig:

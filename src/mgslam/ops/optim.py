@@ -17,6 +17,14 @@ The 2D blocks (point, line reprojection) decide whether an observation is an inl
 depth-based ones (stereo coordinate, 3D line) are gated on their own, so bad depth only drops
 them (an observation without a 2D block is decided by its depth-based block).
 
+The dense depth term (:class:`DepthProblem`, optional in :func:`optimize_pose`): point-to-plane
+residuals ``n · (y - q)`` (metres) of source points sampled from the current frame's depth
+pyramid against the vertex ``q`` and normal ``n`` maps of the nearest keyframes, associated
+projectively at every evaluation (a target must lie within 3 gates of the point and its normal
+agree with the point's to ``normal_cos``), information ``weight / (sigma_src² + sigma_tgt²)``, Huber on the
+whitened residual, rejected beyond a gate (``gate_m`` at level 0, doubled per level); the first
+``coarse_rounds`` rounds use the coarsest level. See csrc/optim/depth_term.h.
+
 Poses are ``cam_from_world`` 4×4 float64 and are updated by a left-multiplied twist
 ``exp((rho, phi)) @ cam_from_world``. All arrays are float64 (the problems are small; sub-mm
 accuracy needs double precision). The numpy ``*_reference`` functions are the tests' twins.
@@ -87,6 +95,96 @@ class SolverSettings:
         for name in ("rounds", "iterations", "robust_rounds", "num_threads"):
             setattr(s, name, int(getattr(self, name)))
         return s
+
+
+@dataclass(frozen=True)
+class DepthSettings:
+    """Settings of the dense point-to-plane term (see the module docstring).
+
+    Attributes:
+        weight: scale of every residual's information ``1 / (sigma_src² + sigma_tgt²)``.
+        gate_m: association and rejection gate at pyramid level 0 (doubles per level), metres.
+        huber_delta: Huber threshold on the whitened residual.
+        normal_cos: a target's normal must agree with the source point's to this cosine.
+        coarse_rounds: rounds (of :class:`SolverSettings`) that use the coarsest level.
+        num_threads: OpenMP threads of the accumulation.
+    """
+
+    weight: float = 1.0
+    gate_m: float = 0.02
+    huber_delta: float = 1.96
+    normal_cos: float = 0.8
+    coarse_rounds: int = 1
+    num_threads: int = 1
+
+    def native(self):
+        s = core().DepthSettings()
+        for name in ("weight", "gate_m", "huber_delta", "normal_cos"):
+            setattr(s, name, float(getattr(self, name)))
+        for name in ("coarse_rounds", "num_threads"):
+            setattr(s, name, int(getattr(self, name)))
+        return s
+
+
+@dataclass
+class DepthProblem:
+    """Sources and targets of the dense term.
+
+    Attributes:
+        points: N×3 float32 source points in the current camera frame (m); normals: N×3 unit.
+        sigma: N float32 depth-noise sigma of each source point (m).
+        level: N int32 pyramid level of each source point (0 = finest).
+        vertex: K×H×W×3 float32 target vertex maps, each in its keyframe's camera frame; z <= 0 =
+            no vertex. normal: K×H×W×3 float32 unit normals. target_sigma: K×H×W float32 (m).
+        kf_from_world: K×4×4 float64 target poses; intrinsics: ``(fx, fy, cx, cy)`` of the maps.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    sigma: np.ndarray
+    level: np.ndarray
+    vertex: np.ndarray
+    normal: np.ndarray
+    target_sigma: np.ndarray
+    kf_from_world: np.ndarray
+    intrinsics: tuple[float, float, float, float]
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The checked, contiguous arrays in the order of the native calls."""
+        pts = np.ascontiguousarray(self.points, np.float32).reshape(-1, 3)
+        n = pts.shape[0]
+        normals = np.ascontiguousarray(self.normals, np.float32).reshape(-1, 3)
+        sigma = np.ascontiguousarray(self.sigma, np.float32).reshape(-1)
+        level = np.ascontiguousarray(self.level, np.int32).reshape(-1)
+        if normals.shape[0] != n or sigma.shape[0] != n or level.shape[0] != n:
+            raise ValueError("depth points, normals, sigma and level must have the same length")
+        vertex = np.ascontiguousarray(self.vertex, np.float32)
+        normal = np.ascontiguousarray(self.normal, np.float32)
+        tsig = np.ascontiguousarray(self.target_sigma, np.float32)
+        poses = np.ascontiguousarray(self.kf_from_world, np.float64).reshape(-1, 4, 4)
+        if vertex.ndim != 4 or vertex.shape[3] != 3 or normal.shape != vertex.shape:
+            raise ValueError(
+                f"target vertex and normal maps must be K×H×W×3, got {vertex.shape}, {normal.shape}"
+            )
+        if tsig.shape != vertex.shape[:3] or poses.shape[0] != vertex.shape[0]:
+            raise ValueError("target sigma must be K×H×W and there must be one kf_from_world per target")
+        intr = np.asarray(self.intrinsics, np.float64).reshape(4)
+        return pts, normals, sigma, level, vertex, normal, tsig, poses, intr
+
+
+def empty_depth() -> DepthProblem:
+    """A dense term with no sources and no targets (off)."""
+    return DepthProblem(
+        np.zeros((0, 3), np.float32),
+        np.zeros((0, 3), np.float32),
+        np.zeros(0, np.float32),
+        np.zeros(0, np.int32),
+        np.zeros((0, 1, 1, 3), np.float32),
+        np.zeros((0, 1, 1, 3), np.float32),
+        np.zeros((0, 1, 1), np.float32),
+        np.zeros((0, 4, 4)),
+        (1.0, 1.0, 0.0, 0.0),
+    )
 
 
 @dataclass
@@ -186,6 +284,8 @@ def optimize_pose(
     lines: LineObservations | None = None,
     point_use: np.ndarray | None = None,
     line_use: np.ndarray | None = None,
+    depth: DepthProblem | None = None,
+    depth_settings: DepthSettings | None = None,
 ) -> tuple[np.ndarray, OptimResult]:
     """Pose-only Levenberg-Marquardt with Huber loss and chi-square rejection rounds (native).
 
@@ -195,10 +295,14 @@ def optimize_pose(
         points_in_world: N×3 landmarks matched to ``points`` (N observations, no index).
         lines_in_world: M×6 line landmarks ``(P, Q)`` in the world frame matched to ``lines``.
         point_use, line_use: optional N / M flags, 0 = leave the observation out.
+        depth: the dense point-to-plane term (None = off); depth_settings: its settings.
 
     Returns:
         ``(cam_from_world, result)``: the optimised 4×4 pose and inlier flags (bool, N and M; a
         line is an inlier when its 2D or its 3D block passes, each block being gated on its own).
+        ``result.stats`` holds ``min_eigenvalue`` (smallest eigenvalue of the Gauss-Newton
+        Hessian over the final inliers, twist in metres and radians: how well the pose is
+        determined), ``depth_inliers`` and ``depth_points`` (dense term, level 0).
     """
     pose = np.ascontiguousarray(cam_from_world, dtype=np.float64).copy()
     if pose.shape != (4, 4):
@@ -211,8 +315,22 @@ def optimize_pose(
     obs_2d, info_2d, obs_3d, info_3d = _check_lines(lines, lns.shape[0])
     p_flags = _flags(point_use, pts.shape[0], "point_use")
     l_flags = _flags(line_use, lns.shape[0], "line_use")
+    dense = (depth or empty_depth()).arrays()
     stats = core().optimize_pose(
-        settings.native(), pose, pts, obs, info, p_flags, lns, obs_2d, info_2d, obs_3d, info_3d, l_flags
+        settings.native(),
+        pose,
+        pts,
+        obs,
+        info,
+        p_flags,
+        lns,
+        obs_2d,
+        info_2d,
+        obs_3d,
+        info_3d,
+        l_flags,
+        (depth_settings or DepthSettings()).native(),
+        *dense,
     )
     return pose, OptimResult(p_flags.astype(bool), l_flags.astype(bool), dict(stats))
 
@@ -312,6 +430,85 @@ def linearize_block(
     )
     d = out["dim"]
     return residual[:d], j_pose[:d], j_lm[:d], out
+
+
+def depth_residuals(
+    settings: DepthSettings, cam_from_world: np.ndarray, depth: DepthProblem, gate_m: float
+) -> dict[str, np.ndarray]:
+    """Point-to-plane residuals of every source point at one pose (native; tests, diagnostics).
+
+    Returns:
+        ``residual`` N (m), ``info`` N (1/m²), ``jacobian`` N×6 (d r / d twist of cam_from_world,
+        left-multiplied, ``(rho, phi)``), ``target`` N (keyframe index, -1 = not associated) and
+        ``inlier`` N bool (associated and ``|r| <= gate_m``).
+    """
+    arrays = depth.arrays()
+    n = arrays[0].shape[0]
+    out = {
+        "residual": np.zeros(n),
+        "info": np.zeros(n),
+        "jacobian": np.zeros((n, 6)),
+        "target": np.zeros(n, np.int32),
+        "inlier": np.zeros(n, np.uint8),
+    }
+    core().depth_residuals(
+        settings.native(),
+        np.ascontiguousarray(cam_from_world, np.float64),
+        *arrays,
+        float(gate_m),
+        out["residual"],
+        out["info"],
+        out["jacobian"],
+        out["target"],
+        out["inlier"],
+    )
+    out["inlier"] = out["inlier"].astype(bool)
+    return out
+
+
+def depth_residuals_reference(
+    settings: DepthSettings, cam_from_world: np.ndarray, depth: DepthProblem, gate_m: float
+) -> dict[str, np.ndarray]:
+    """Numpy twin of :func:`depth_residuals` (tests only): the same association and residuals."""
+    pts, src_normals, sigma, _, vertex, normal, tsig, poses, (fx, fy, cx, cy) = depth.arrays()
+    R, t = cam_from_world[:3, :3], cam_from_world[:3, 3]
+    n = len(pts)
+    out = {
+        "residual": np.zeros(n),
+        "info": np.zeros(n),
+        "jacobian": np.zeros((n, 6)),
+        "target": np.full(n, -1, np.int32),
+        "inlier": np.zeros(n, bool),
+    }
+    point_gate = 3.0 * gate_m
+    _, h, w, _ = vertex.shape
+    for i, p in enumerate(pts.astype(np.float64)):
+        x_w = R.T @ (p - t)
+        s_src = float(sigma[i])
+        out["info"][i] = settings.weight / max(2 * s_src**2, 1e-12)
+        for k, kf in enumerate(poses):
+            y = kf[:3, :3] @ x_w + kf[:3, 3]
+            if not y[2] > 1e-3:
+                continue
+            u = int(np.floor(fx * y[0] / y[2] + cx + 0.5))
+            v = int(np.floor(fy * y[1] / y[2] + cy + 0.5))
+            if not (0 <= u < w and 0 <= v < h) or not vertex[k, v, u, 2] > 0:
+                continue
+            diff = y - vertex[k, v, u].astype(np.float64)
+            if diff @ diff > point_gate**2:
+                continue
+            nk = normal[k, v, u].astype(np.float64)
+            n_c = R @ kf[:3, :3].T @ nk
+            if n_c @ src_normals[i] < settings.normal_cos:
+                continue
+            r = float(nk @ diff)
+            out["residual"][i] = r
+            out["info"][i] = settings.weight / max(s_src**2 + float(tsig[k, v, u]) ** 2, 1e-12)
+            out["jacobian"][i] = np.concatenate([-n_c, np.cross(n_c, p)])
+            out["target"][i] = k
+            out["inlier"][i] = abs(r) <= gate_m
+            break
+    return out
 
 
 def search_by_projection(

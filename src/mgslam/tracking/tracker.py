@@ -30,6 +30,7 @@ from mgslam.features import (
 from mgslam.features.matching import project_points, rotation_consistent
 from mgslam.geometry import exp_se3, invert, log_se3, transform_points
 from mgslam.ops.optim import optimize_pose, search_by_projection
+from mgslam.tracking.depth_alignment import DepthMaps, DepthSources, depth_settings, depth_sources
 from mgslam.tracking.local_mapping import LocalMapper
 from mgslam.tracking.map import LINE, POINT, Keyframe, Map
 from mgslam.tracking.observations import (
@@ -94,10 +95,15 @@ class _Current:
     point_lm: np.ndarray
     line_lm: np.ndarray
     cam_from_world: np.ndarray
+    #: The frame's depth (m) and its dense-term source points (None without the depth term).
+    depth_m: np.ndarray | None = None
+    depth_src: DepthSources | None = None
     #: Keypoints matched to temporary "visual odometry" points of the last frame (ORB-SLAM2
     #: RGB-D): their indices and the points (world) they observe; used by pose optimisation only.
     vo_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     vo_in_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    #: Statistics of the last pose optimisation (``min_eigenvalue``, ``depth_inliers``, ...).
+    solve_stats: dict = field(default_factory=dict)
 
     def clear_associations(self) -> None:
         self.point_lm[:] = -1
@@ -134,6 +140,8 @@ class Tracker:
         self._mapper = LocalMapper(
             self.map, camera, self.config, solver_settings(camera, self.config, bundle_adjustment=True)
         )
+        self._depth = DepthMaps(camera, self.config.depth) if self.config.depth.enabled else None
+        self._depth_settings = depth_settings(self.config.depth)
         self._last: _Current | None = None
         self._velocity: np.ndarray | None = None
         self._ref_kf: Keyframe | None = None
@@ -232,7 +240,12 @@ class Tracker:
             np.full(len(features.points), -1, np.int64),
             np.full(len(features.lines), -1, np.int64),
             np.eye(4),
+            frame.depth,
         )
+        if self._depth is not None:
+            with self.timer.stage("depth"):
+                cur.depth_src = depth_sources(frame.depth, self.camera, self.config.depth)
+            timings["depth"] = self.timer.last_ms("depth")
         if not self.initialised:
             if not self._initialise(cur):
                 return self._lost(frame, timings, t0)
@@ -271,9 +284,11 @@ class Tracker:
                 if recently_relocalised
                 else self.config.min_local_map_inliers
             )
-            ok = n_p + n_l >= needed
+            ok = self._pose_accepted(cur, n_p + n_l, needed)
         if not ok:
             return self._lost(frame, timings, t0)
+        if source == "relocalisation":
+            logger.info("frame %d relocalised against keyframe %d", cur.index, self._ref_kf.id)
 
         self._update_motion(cur)
         kf = None
@@ -330,6 +345,28 @@ class Tracker:
         self._history.append((float(frame.timestamp), None, cam_from_world, STATE_LOST))
         timings["total"] = (time.perf_counter() - t0) * 1e3
         return TrackResult(invert(cam_from_world), STATE_LOST, timings_ms=timings)
+
+    def _pose_accepted(self, cur: _Current, n_inliers: int, needed: int) -> bool:
+        """Tracked when the pose problem is well conditioned (smallest Hessian eigenvalue) and
+        enough features are inliers, or the dense term agrees (a large inlier fraction)."""
+        min_eig = float(cur.solve_stats.get("min_eigenvalue", 0.0))
+        if min_eig < self.config.lost_min_eigenvalue:
+            logger.info(
+                "frame %d lost: ill-conditioned pose (smallest Hessian eigenvalue %.3g < %.3g), %d inliers",
+                cur.index,
+                min_eig,
+                self.config.lost_min_eigenvalue,
+                n_inliers,
+            )
+            return False
+        return n_inliers >= needed or self._depth_supported(cur)
+
+    def _depth_supported(self, cur: _Current, fraction: float | None = None) -> bool:
+        """The dense term of the last solve had at least ``fraction`` (default: the config's) of
+        its source points as inliers."""
+        points = int(cur.solve_stats.get("depth_points", 0))
+        need = self.config.depth.min_inlier_fraction if fraction is None else fraction
+        return points > 0 and cur.solve_stats.get("depth_inliers", 0) >= need * points
 
     def _update_motion(self, cur: _Current) -> None:
         if (
@@ -396,7 +433,10 @@ class Tracker:
         c1b = self._mapper.idle
         c1c = n_inliers < 0.25 * ref_matches or need_close
         c2 = (n_inliers < th_ref * ref_matches or need_close) and n_inliers > 15
-        if not c2 or not (c1a or c1b or c1c):
+        # Where depth carries the pose (few features), a keyframe is due once the frame's depth
+        # overlaps the nearest keyframes' too little.
+        depth_due = self._depth is not None and not self._depth_supported(cur, c.depth.kf_min_overlap)
+        if not depth_due and (not c2 or not (c1a or c1b or c1c)):
             return False
         return self._mapper.idle or self._mapper.queued() < 3
 
@@ -467,6 +507,8 @@ class Tracker:
             cur.line_lm[lcand] = new_lines
         self._ref_kf = kf
         self._last_kf_index = cur.index
+        if self._depth is not None:
+            self._depth.add(kf.id, cur.depth_m)
         self._mapper.insert(kf, new_points, new_lines)
         return kf
 
@@ -491,13 +533,29 @@ class Tracker:
             point_rows(cur.obs, rows),
             lns,
             line_rows(cur.obs, li, lns, start),
+            depth=self._depth_problem(cur, start),
+            depth_settings=self._depth_settings,
         )
+        cur.solve_stats = result.stats
         map_inlier, vo_inlier = result.point_inlier[: len(pi)], result.point_inlier[len(pi) :]
         cur.point_lm[pi[~map_inlier]] = -1
         cur.line_lm[li[~result.line_inlier]] = -1
         cur.vo_index, cur.vo_in_world = cur.vo_index[vo_inlier], cur.vo_in_world[vo_inlier]
         cur.cam_from_world = pose
         return int(map_inlier.sum()), int(result.line_inlier.sum())
+
+    def _depth_problem(self, cur: _Current, cam_from_world: np.ndarray):
+        """The dense term of ``cur`` against the kept keyframes nearest ``cam_from_world``."""
+        if self._depth is None or cur.depth_src is None:
+            return None
+        with self.map.lock:
+            poses = {
+                k: self.map.keyframes[k].cam_from_world.copy()
+                for k in self._depth.ids()
+                if not self.map.keyframes[k].bad
+            }
+        ids = self._depth.nearest(cam_from_world, poses, self.config.depth.target_keyframes)
+        return self._depth.problem(cur.depth_src, ids, poses)
 
     def _track_initial(self, cur: _Current) -> str | None:
         """Motion model, else reference keyframe, else relocalisation; sets associations and pose.
@@ -515,6 +573,11 @@ class Tracker:
             cur.clear_associations()
             if self._track_reference_keyframe(cur):
                 return "reference"
+        if self._last is not None and self._depth is not None:
+            # The last pose (or its motion-model prediction) aligned to the keyframes' depth.
+            cur.clear_associations()
+            if self._track_motion_model(cur):
+                return "depth"
         cur.clear_associations()
         ok = self._relocalise(cur)
         if ok:
@@ -569,12 +632,26 @@ class Tracker:
             c.line_radius_px,
             config=c.features.matching,
         )
-        if len(m) + len(lm_matches) < c.min_motion_matches:
+        with_depth = self._depth is not None and len(self._depth) > 0
+        if len(m) + len(lm_matches) < c.min_motion_matches and not with_depth:
             return False
         cur.point_lm[m.index_b] = lms[m.index_a]
         cur.line_lm[lm_matches.index_b] = llms[lm_matches.index_a]
         n_p, n_l = self._optimise(cur, predicted)
-        return n_p + n_l >= c.min_pose_inliers
+        if n_p + n_l >= c.min_pose_inliers and len(m) + len(lm_matches) >= c.min_motion_matches:
+            return True
+        # Few features: the motion model's pose aligned to the keyframes' depth (with the lines
+        # and points it matched) is kept when the combined problem is well determined.
+        accepted = (
+            with_depth
+            and cur.solve_stats.get("min_eigenvalue", 0.0) >= c.lost_min_eigenvalue
+            and self._depth_supported(cur)
+        )
+        if accepted:
+            logger.debug(
+                "frame %d: tracked by depth alignment (%d point, %d line inliers)", cur.index, n_p, n_l
+            )
+        return accepted
 
     def _search_points(
         self,
@@ -692,7 +769,9 @@ class Tracker:
             n_p, _ = self._optimise(cur, start_pose)
             if n_p >= c.min_reference_matches:
                 self._ref_kf = kf
-                logger.info("frame %d relocalised against keyframe %d (%d inliers)", cur.index, kf.id, n_p)
+                logger.debug(
+                    "frame %d: relocalisation candidate keyframe %d (%d inliers)", cur.index, kf.id, n_p
+                )
                 return True
         return False
 

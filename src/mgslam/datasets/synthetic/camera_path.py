@@ -25,9 +25,9 @@ CELL_M = 0.05
 WAYPOINT_CLEARANCE_M = 0.55
 PATH_CLEARANCE_M = 0.3
 DOOR_APPROACH_M = (0.5, 1.0)  # straight run-up before and after a door
-ROTATION_LENGTH_M_PER_RAD = 0.6  # turning on the spot takes time like walking this far
 ROUTE_STEP_M = 0.25
 ROUTE_CENTRE_WEIGHT_M = 0.3  # routes prefer cells far from obstacles
+CLOSE_TURN_DEG = (50.0, 140.0)  # close views turn this far from one target to the next, if they can
 
 
 class FreeSpace:
@@ -160,12 +160,35 @@ def _room_waypoints(
             continue
         if stop.yaw_deg is not None:
             yaw = np.deg2rad(rng.uniform(*stop.yaw_deg))
+        elif scene.tour.look == "close":
+            previous = out[-1].yaw if out else None
+            yaw = _close_yaw(scene, stop.room, xy, previous) + np.deg2rad(rng.uniform(-15, 15))
         else:  # look across the room at the walls
             to_centre = room.centre_m - xy
             yaw = np.arctan2(to_centre[1], to_centre[0]) + np.deg2rad(rng.uniform(-60, 60))
         height = rng.uniform(*scene.tour.height_m)
         out.append(_Waypoint(xy, height, yaw, np.deg2rad(rng.uniform(*scene.tour.pitch_deg))))
     return out
+
+
+def _close_yaw(scene: Scene, room_id: int, xy: np.ndarray, previous_yaw: float | None) -> float:
+    """Yaw of a close view at ``xy``: towards one of the three nearest furniture pieces or room
+    corners, the one needing the smallest turn from ``previous_yaw`` within ``CLOSE_TURN_DEG``
+    (else the smallest turn; the nearest target when ``previous_yaw`` is None)."""
+    room = scene.rooms[room_id]
+    lo, hi = np.asarray(room.lo_m), np.asarray(room.hi_m)
+    corners = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+    pieces = [0.5 * (np.asarray(fp.lo_m) + np.asarray(fp.hi_m)) for fp in scene.footprints]
+    pieces = [c for c in pieces if room.contains(c[None])[0]]
+    candidates = np.vstack([corners, *pieces]) if pieces else corners
+    nearest = candidates[np.argsort(np.linalg.norm(candidates - xy, axis=1))[:3]]
+    yaws = np.arctan2(nearest[:, 1] - xy[1], nearest[:, 0] - xy[0])
+    if previous_yaw is None:
+        return float(yaws[0])
+    turns = np.abs((yaws - previous_yaw + np.pi) % (2 * np.pi) - np.pi)
+    wide = (turns >= np.deg2rad(CLOSE_TURN_DEG[0])) & (turns <= np.deg2rad(CLOSE_TURN_DEG[1]))
+    turns = np.where(wide, turns, turns + 2 * np.pi)  # prefer a turn in the range
+    return float(yaws[int(np.argmin(turns))])
 
 
 def _door_waypoints(scene: Scene, stop: DoorStop, rng: np.random.Generator) -> list[_Waypoint]:
@@ -244,7 +267,7 @@ class _Route:
     length_m: float
 
 
-def _join(points: list[_Waypoint], free: FreeSpace, closed: bool) -> _Route | None:
+def _join(points: list[_Waypoint], free: FreeSpace, closed: bool, m_per_rad: float) -> _Route | None:
     if closed:
         points = [*points, points[0]]
     yaw = np.array([p.yaw for p in points])
@@ -257,7 +280,7 @@ def _join(points: list[_Waypoint], free: FreeSpace, closed: bool) -> _Route | No
         if segment is None:
             return None
         seg_len = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(segment, axis=0), axis=1))])
-        duration = max(np.hypot(seg_len[-1], ROTATION_LENGTH_M_PER_RAD * (yaw[k + 1] - yaw[k])), 1e-3)
+        duration = max(np.hypot(seg_len[-1], m_per_rad * (yaw[k + 1] - yaw[k])), 1e-3)
         fraction = seg_len / seg_len[-1] if seg_len[-1] > 0 else np.linspace(0, 1, len(segment))
         xy.append(segment[1:])
         tau_xy.append(tau_wp[-1] + duration * fraction[1:])
@@ -283,7 +306,7 @@ def plan_path(
     closed = scene.tour.closed
     for _attempt in range(40):
         points = _waypoints(scene, free, rng)
-        route = _join(points, free, closed) if len(points) >= 2 else None
+        route = _join(points, free, closed, scene.tour.rotation_m_per_rad) if len(points) >= 2 else None
         if route is None:
             continue
         xy_spline = _spline(route.tau_xy, route.xy, closed)
@@ -306,6 +329,9 @@ def plan_path(
     yaw_s = _spline(route.tau_waypoints, yaw_detrended, closed)(tau) + turns * progress + angles[:, 0]
     pitch_s = _spline(route.tau_waypoints, route.pitch, closed)(tau) + angles[:, 1]
     roll_s = np.deg2rad(_smooth_noise(rng, t_s * 0.2, 2.0, 1)[:, 0]) + angles[:, 2]
+    if scene.tour.tremor_deg > 0:  # hand tremor: 0.8-8 Hz (the 0.2-2 Hz sinusoids, 4x faster)
+        tremor = np.deg2rad(_smooth_noise(rng, t_s * 4.0, scene.tour.tremor_deg, 3))
+        yaw_s, pitch_s, roll_s = yaw_s + tremor[:, 0], pitch_s + tremor[:, 1], roll_s + tremor[:, 2]
     poses = np.tile(np.eye(4), (n_frames, 1, 1))
     poses[:, :3, :3] = look_rotation(yaw_s, pitch_s, roll_s)
     poses[:, :3, 3] = position

@@ -41,7 +41,10 @@ class DepthNoiseConfig:
 class SynthConfig:
     """What to synthesise and how; the resolved config is saved as ``scene/config.yaml``."""
 
-    preset: str = doc_field("room", "scene preset: room, textureless, partial, loop, multiroom")
+    preset: str = doc_field(
+        "room",
+        "scene preset: room, textureless, partial, loop, multiroom, bare, bare_fast (harder textureless)",
+    )
     seed: int = doc_field(0, "seed of every random choice (layout, textures, path, noise)")
     frames: int | None = doc_field(None, "number of trajectory frames; None = the preset's default")
     width: int = doc_field(640, "image width in pixels")

@@ -1,8 +1,8 @@
 """Baked Lambertian lighting: irradiance on a grid over every quad of the mesh, computed once.
 
 Diffuse lighting does not depend on the viewpoint, so it is evaluated once per scene on a grid of
-``cell_m`` spacing over each quad (ambient by orientation, plus two point lights per room with
-distance falloff and shadows from occlusion rays) and looked up bilinearly per pixel
+``cell_m`` spacing over each quad (ambient by orientation, plus the point lights of each room with
+distance falloff (:class:`LightingStyle`) and shadows from occlusion rays) and looked up bilinearly per pixel
 (:mod:`mgslam.ops.shading`; quad q is triangles 2q and 2q+1, its grid runs along a = c0 → c1
 and b = c0 → c3, row-major in b). Grid samples under furniture or inside corners come out
 shadowed, which darkens contacts slightly, as ambient occlusion does.
@@ -10,15 +10,30 @@ shadowed, which darkens contacts slightly, as ambient occlusion does.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import open3d as o3d
 
 from mgslam.datasets.synthetic.geometry import SceneMesh
 
-LIGHT_POWER = 0.5
-LIGHT_FALLOFF_M = 3.0
-AMBIENT = 0.26
-FILL = 0.16
+
+@dataclass(frozen=True)
+class LightingStyle:
+    """How a scene is lit: an ambient term, a directional fill and point lights with fall-off.
+
+    Attributes:
+        ambient: irradiance everywhere; fill: extra irradiance of surfaces facing the fill direction.
+        power: irradiance of each point light at zero distance (Lambertian cosine applied).
+        falloff_m: distance at which a light's irradiance has halved (``1 / (1 + (d / falloff)²)``).
+    """
+
+    ambient: float = 0.26
+    fill: float = 0.16
+    power: float = 0.5
+    falloff_m: float = 3.0
+
+
 FILL_DIRECTION = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
 SHADOW_BIAS_M = 2e-3
 
@@ -34,7 +49,13 @@ class Lightmap:
     """
 
     def __init__(
-        self, mesh: SceneMesh, lights_m: np.ndarray, raycaster, cell_m: float = 0.025, threads: int = 0
+        self,
+        mesh: SceneMesh,
+        lights_m: np.ndarray,
+        raycaster,
+        cell_m: float = 0.025,
+        threads: int = 0,
+        style: LightingStyle | None = None,
     ):
         corners = mesh.vertices_m.reshape(-1, 4, 3)
         edge_a, edge_b = corners[:, 1] - corners[:, 0], corners[:, 3] - corners[:, 0]
@@ -50,18 +71,18 @@ class Lightmap:
         points = corners[quad, 0] + a * edge_a[quad] + b * edge_b[quad]
         normals = mesh.face_normals[2 * quad]
         rooms = mesh.rooms[2 * quad]
-        self.irradiance = self._irradiance(points, normals, rooms, lights_m, raycaster, threads).astype(
-            np.float32
-        )
+        self.irradiance = self._irradiance(
+            points, normals, rooms, lights_m, raycaster, threads, style or LightingStyle()
+        ).astype(np.float32)
 
     @staticmethod
-    def _irradiance(points, normals, rooms, lights_m, raycaster, threads) -> np.ndarray:
-        shade = AMBIENT + FILL * (0.5 + 0.5 * normals @ FILL_DIRECTION)
+    def _irradiance(points, normals, rooms, lights_m, raycaster, threads, style) -> np.ndarray:
+        shade = style.ambient + style.fill * (0.5 + 0.5 * normals @ FILL_DIRECTION)
         for k in range(lights_m.shape[1]):
             to_light = lights_m[rooms, k] - points
             dist = np.linalg.norm(to_light, axis=1)
             cosine = np.maximum(np.einsum("ij,ij->i", normals, to_light) / np.maximum(dist, 1e-9), 0.0)
-            contrib = LIGHT_POWER * cosine / (1.0 + (dist / LIGHT_FALLOFF_M) ** 2)
+            contrib = style.power * cosine / (1.0 + (dist / style.falloff_m) ** 2)
             lit = np.flatnonzero(cosine > 0)
             if raycaster is None:
                 shade = shade + contrib

@@ -1,4 +1,5 @@
-"""The scene presets: room (default), textureless, partial, loop, multiroom.
+"""The scene presets: room (default), textureless, partial, loop, multiroom, and the harder
+textureless variants ``bare`` and ``bare_fast``.
 
 Each preset is a function of a random generator and the texture size that returns a
 :class:`~mgslam.datasets.synthetic.scene.Scene`. The seed varies sizes, materials, colours,
@@ -21,6 +22,7 @@ from mgslam.datasets.synthetic.furniture import (
     furnish_room,
 )
 from mgslam.datasets.synthetic.layout import Door, Room, build_architecture, ceiling_lights
+from mgslam.datasets.synthetic.lighting import LightingStyle
 from mgslam.datasets.synthetic.scene import DoorStop, RoomStop, Scene, SceneAssembler, Tour, random_rotation
 
 WALL_THICKNESS_M = 0.12
@@ -103,12 +105,31 @@ def _living_room(asm, rooms, doors, room_id, rng, size, mats, n_pieces, posters,
     return footprints
 
 
-def _finish(asm, preset, rooms, doors, footprints, rng, tour, default_frames, size) -> Scene:
-    trim = asm.material(tex.plain(rng, size // 4, np.array([0.93, 0.93, 0.91]), "trim"))
+def _finish(
+    asm,
+    preset,
+    rooms,
+    doors,
+    footprints,
+    rng,
+    tour,
+    default_frames,
+    size,
+    trim_colour=None,
+    window_light=False,
+    lighting=None,
+    lens_blur_px=0.0,
+) -> Scene:
+    trim_colour = np.array([0.93, 0.93, 0.91]) if trim_colour is None else trim_colour
+    trim = asm.material(tex.plain(rng, size // 4, trim_colour, "trim"))
     build_architecture(asm.builder, rooms, doors, trim)
     fixture = asm.material(tex.plain(rng, size // 4, np.array([0.98, 0.98, 0.97]), "light panel"))
     lights = ceiling_lights(rooms, asm.builder, fixture)
+    if window_light:  # a third light per room: daylight through a window in one wall
+        lights = np.concatenate([lights, _window_lights(rooms, rng)], axis=1)
     return asm.finish(
+        lighting=lighting or LightingStyle(),
+        lens_blur_px=lens_blur_px,
         preset=preset,
         rooms=rooms,
         doors=doors,
@@ -118,6 +139,18 @@ def _finish(asm, preset, rooms, doors, footprints, rng, tour, default_frames, si
         tour=tour,
         default_frames=default_frames,
     )
+
+
+def _window_lights(rooms: list[Room], rng: np.random.Generator) -> np.ndarray:
+    """R×1×3 lights 0.3 m inside the middle of a random wall of each room, 1.6 m up."""
+    out = []
+    for room in rooms:
+        lo, hi = np.asarray(room.lo_m), np.asarray(room.hi_m)
+        xy = 0.5 * (lo + hi)
+        axis, end = int(rng.integers(2)), int(rng.integers(2))
+        xy[axis] = lo[axis] + 0.3 if end == 0 else hi[axis] - 0.3
+        out.append([[xy[0], xy[1], 1.6]])
+    return np.asarray(out, np.float64)
 
 
 def _walls(main: int, accent: int | None = None, accent_side: str = "S") -> dict[str, int]:
@@ -296,10 +329,88 @@ def multiroom(rng: np.random.Generator, size: int) -> Scene:
     return _finish(asm, "multiroom", rooms, doors, footprints, rng, tour, 900, size)
 
 
+def _bare(rng: np.random.Generator, size: int, preset: str, frames: int) -> Scene:
+    """A bigger plain room (and study) in low-contrast paint, seen from close up while turning fast.
+
+    Walls in one paint with a barely different accent wall, a pale floor with faint 30-60 cm
+    tiles, furniture painted nearly the wall colour, darker skirting and door trims; soft light
+    (little ambient, two ceiling lamps and a window light that fall off over ~1.6 m); a lens
+    blur; the camera looks at the nearest piece of furniture or room corner from about a metre,
+    turns fast between views and shakes with hand tremor.
+    """
+    asm = SceneAssembler()
+    base = PAINTS[rng.integers(len(PAINTS))]
+
+    def paint(scale: float, name: str, small: bool = False) -> int:
+        colour = np.clip(base * scale + rng.uniform(-0.015, 0.015, 3), 0, 1)
+        return asm.material(tex.plain(rng, size // 2 if small else size, colour, name))
+
+    w, d, h = rng.uniform(5.2, 6.4), rng.uniform(4.4, 5.2), rng.uniform(2.6, 2.9)
+    floor_colour = np.clip(np.array([0.80, 0.78, 0.74]) + rng.uniform(-0.04, 0.04, 3), 0, 1)
+    floor = asm.material(
+        tex.tiles(rng, size, floor_colour, tile_m=rng.uniform(0.3, 0.6), grout_contrast=0.06)
+    )
+    ceiling = asm.material(tex.plain(rng, size, np.array([0.92, 0.92, 0.90]), "ceiling paint"))
+    walls = paint(1.0, "paint")
+    main = Room(
+        "main", (0.0, 0.0), (w, d), h, floor, ceiling, _walls(walls, paint(0.93, "accent paint"), "N")
+    )
+    sw, sd = rng.uniform(2.2, 2.8), rng.uniform(2.6, 3.2)
+    y0 = rng.uniform(-0.5, d - sd + 0.5)
+    x0 = w + WALL_THICKNESS_M
+    study = Room("study", (x0, y0), (x0 + sw, y0 + sd), h, floor, ceiling, _walls(paint(0.97, "paint")))
+    lo, hi = max(0.0, y0) + 0.7, min(d, y0 + sd) - 0.7
+    rooms, doors = [main, study], [Door(0, 1, "x", rng.uniform(lo, hi))]
+    body = paint(0.95, "plain furniture", small=True)
+    top = paint(0.9, "painted furniture", small=True)
+    metal = asm.material(tex.plain(rng, size // 2, np.array([0.6, 0.6, 0.6]), "metal"))
+    mats = FurnitureMaterials(body, top, body, (top,), metal, body, metal)
+    footprints = furnish_room(asm.builder, rooms, doors, 0, rng, mats, 4, kinds=("cabinet", "cartons"))
+    table_size = (rng.uniform(0.9, 1.2), rng.uniform(0.55, 0.75))
+    spot = _table_spot(main, footprints + door_zones(rooms, doors), table_size, rng, main.centre_m)
+    if spot is not None:
+        footprints.append(free_table(asm.builder, main, 0, spot, table_size, mats))
+    tour = Tour(
+        (RoomStop(0, 6),),
+        pitch_deg=(-40.0, -10.0),
+        height_m=(1.2, 1.55),
+        rotation_m_per_rad=0.6,
+        tremor_deg=0.35,
+        look="close",
+    )
+    return _finish(
+        asm,
+        preset,
+        rooms,
+        doors,
+        footprints,
+        rng,
+        tour,
+        frames,
+        size,
+        trim_colour=np.clip(base * 0.55, 0, 1),
+        lighting=LightingStyle(ambient=0.16, fill=0.08, power=0.75, falloff_m=1.6),
+        lens_blur_px=0.9,
+        window_light=True,
+    )
+
+
+def bare(rng: np.random.Generator, size: int) -> Scene:
+    """The harder textureless room (see :func:`_bare`), 300 frames."""
+    return _bare(rng, size, "bare", 300)
+
+
+def bare_fast(rng: np.random.Generator, size: int) -> Scene:
+    """:func:`bare` walked and turned 1.25 times faster: the same tour in 240 frames."""
+    return _bare(rng, size, "bare_fast", 240)
+
+
 PRESETS: dict[str, Callable[[np.random.Generator, int], Scene]] = {
     "room": room,
     "textureless": textureless,
     "partial": partial,
     "loop": loop,
     "multiroom": multiroom,
+    "bare": bare,
+    "bare_fast": bare_fast,
 }

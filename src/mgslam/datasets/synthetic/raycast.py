@@ -46,7 +46,8 @@ class Renderer:
     Args:
         shadows: cast shadow rays when baking the lighting.
         threads: ray-casting threads (0 = all cores).
-        blur_sigma_px: Gaussian blur of the colour image, as a real lens softens edges (0 = none).
+        blur_sigma_px: Gaussian blur of the colour image, as a real lens softens edges (0 = none);
+            combined with the scene's ``lens_blur_px`` (the sigmas add in quadrature).
     """
 
     def __init__(
@@ -62,9 +63,11 @@ class Renderer:
         self._raycaster.cast_rays(o3d.core.Tensor(np.array([[0, 0, 1, 0, 0, 1]], np.float32)))
         self.camera = camera
         self.threads = threads
-        self.blur_sigma_px = blur_sigma_px
+        self.blur_sigma_px = float(np.hypot(blur_sigma_px, scene.lens_blur_px))
         atlas = TextureAtlas(scene.materials)
-        lightmap = Lightmap(mesh, scene.lights_m, self._raycaster if shadows else None, threads=threads)
+        lightmap = Lightmap(
+            mesh, scene.lights_m, self._raycaster if shadows else None, threads=threads, style=scene.lighting
+        )
         corners = mesh.corner_uvs * atlas.texel_scale(mesh.materials)[:, None, :]
         edges = (corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
         self.tables = ShadingTables(

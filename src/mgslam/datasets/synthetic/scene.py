@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from mgslam.datasets.synthetic.furniture import Footprint
 from mgslam.datasets.synthetic.geometry import MeshBuilder, SceneMesh
 from mgslam.datasets.synthetic.layout import Door, Room
+from mgslam.datasets.synthetic.lighting import LightingStyle
 from mgslam.datasets.synthetic.textures import Material
 from mgslam.geometry import quat_xyzw_to_matrix
 
@@ -45,12 +46,21 @@ class Tour:
         closed: the path returns to its start (a loop).
         pitch_deg: range of the downward look angle (negative = down) at room waypoints.
         height_m: range of camera heights above the floor.
+        rotation_m_per_rad: turning on the spot takes as long as walking this far per radian
+            (smaller = faster turns).
+        tremor_deg: RMS of the hand tremor (0.8–8 Hz) added to the look angles, degrees.
+        look: ``"across"`` (room waypoints look across the room at the walls) or ``"close"``
+            (each looks at a nearby piece of furniture or a room corner from about a metre, so
+            only a few plain objects and the room's junction lines are in view).
     """
 
     stops: tuple[RoomStop | DoorStop, ...]
     closed: bool = False
     pitch_deg: tuple[float, float] = (-32.0, 12.0)
     height_m: tuple[float, float] = (1.25, 1.6)
+    rotation_m_per_rad: float = 0.6
+    tremor_deg: float = 0.0
+    look: str = "across"
 
 
 @dataclass(frozen=True)
@@ -62,6 +72,9 @@ class Scene:
         lights_m: R×2×3 point lights per room (Manhattan frame).
         world_from_manhattan: 3×3 rotation; world points are ``world_from_manhattan @ x_in_manhattan``.
         default_frames: trajectory length when the config does not set one.
+        lighting: ambient level and light strength / fall-off of the baked lighting.
+        lens_blur_px: extra optical blur of this preset's camera (Gaussian sigma, pixels), combined
+            with the config's ``blur_sigma_px``.
     """
 
     preset: str
@@ -74,6 +87,8 @@ class Scene:
     world_from_manhattan: np.ndarray
     tour: Tour
     default_frames: int
+    lighting: LightingStyle = field(default_factory=LightingStyle)
+    lens_blur_px: float = 0.0
 
     @property
     def floor_area_m2(self) -> float:

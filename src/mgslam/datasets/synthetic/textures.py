@@ -107,9 +107,17 @@ def wood_floor(rng: np.random.Generator, size: int, tone: np.ndarray | None = No
 
 
 def tiles(
-    rng: np.random.Generator, size: int, colour: np.ndarray | None = None, tile_m: float = 0.3
+    rng: np.random.Generator,
+    size: int,
+    colour: np.ndarray | None = None,
+    tile_m: float = 0.3,
+    grout_contrast: float | None = None,
 ) -> Material:
-    """Square ceramic tiles with grout lines, per-tile shade and faint marbling."""
+    """Square ceramic tiles with grout lines, per-tile shade and faint marbling.
+
+    ``grout_contrast``: grout this fraction darker than the tile colour (faint tiles), instead of
+    the default grey grout.
+    """
     palette = np.array([[0.86, 0.85, 0.80], [0.70, 0.72, 0.74], [0.72, 0.45, 0.32], [0.55, 0.62, 0.66]])
     colour = rng.choice(palette) if colour is None else colour
     n = 4
@@ -120,7 +128,11 @@ def tiles(
     rgb = rgb * (1.0 - 0.08 * (1.0 - marble))[..., None]
     grout = 2.5 / (size / n)
     line = (np.minimum(frac_u, 1 - frac_u) < grout) | (np.minimum(frac_v, 1 - frac_v) < grout)
-    rgb[line] = np.array([0.55, 0.54, 0.52]) * (0.9 + 0.2 * rng.uniform())
+    grout_shade = 0.9 + 0.2 * rng.uniform()
+    if grout_contrast is None:
+        rgb[line] = np.array([0.55, 0.54, 0.52]) * grout_shade
+    else:
+        rgb[line] = colour * (1.0 - grout_contrast)
     return Material("tiles", _to_image(rgb), (n * tile_m, n * tile_m), textured=True)
 
 

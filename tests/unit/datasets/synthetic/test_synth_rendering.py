@@ -7,14 +7,7 @@ import open3d as o3d
 
 from mgslam.datasets.synthetic.atlas import TextureAtlas
 from mgslam.datasets.synthetic.geometry import MeshBuilder
-from mgslam.datasets.synthetic.lighting import (
-    AMBIENT,
-    FILL,
-    FILL_DIRECTION,
-    LIGHT_FALLOFF_M,
-    LIGHT_POWER,
-    Lightmap,
-)
+from mgslam.datasets.synthetic.lighting import FILL_DIRECTION, LightingStyle, Lightmap
 from mgslam.datasets.synthetic.textures import Material, periodic_noise
 from mgslam.ops.shading import (
     ShadingTables,
@@ -107,15 +100,16 @@ def test_baked_irradiance_matches_the_lambert_formula():
         bary = np.stack([ab[:, 0] - ab[:, 1], ab[:, 1]], axis=1).astype(np.float32)
         return sample_irradiance_reference(tables, np.zeros(len(ab), np.int32), bary)
 
+    style = LightingStyle()
     points = np.array([[1.7, 0.3, 0.0], [1.5, 0.5, 0.0]])
     got = irradiance_at(points[:, :2] / 2.0)
     expected = []
     for p in points:
-        value = AMBIENT + FILL * (0.5 + 0.5 * FILL_DIRECTION[2])
+        value = style.ambient + style.fill * (0.5 + 0.5 * FILL_DIRECTION[2])
         for light in lights[0]:
             d = light - p
             value += (
-                LIGHT_POWER * (d[2] / np.linalg.norm(d)) / (1 + (np.linalg.norm(d) / LIGHT_FALLOFF_M) ** 2)
+                style.power * (d[2] / np.linalg.norm(d)) / (1 + (np.linalg.norm(d) / style.falloff_m) ** 2)
             )
         expected.append(value)
     np.testing.assert_allclose(got, expected, rtol=0.02)
@@ -123,8 +117,8 @@ def test_baked_irradiance_matches_the_lambert_formula():
     shadowed = irradiance_at(np.array([[0.55, 0.25]]))[0]
     d = lights[0, 1] - np.array([1.1, 0.5, 0.0])  # a grid node; its ray to x = 0 crosses the wall
     only_right = (
-        AMBIENT
-        + FILL * (0.5 + 0.5 * FILL_DIRECTION[2])
-        + LIGHT_POWER * (d[2] / np.linalg.norm(d)) / (1 + (np.linalg.norm(d) / LIGHT_FALLOFF_M) ** 2)
+        style.ambient
+        + style.fill * (0.5 + 0.5 * FILL_DIRECTION[2])
+        + style.power * (d[2] / np.linalg.norm(d)) / (1 + (np.linalg.norm(d) / style.falloff_m) ** 2)
     )
     np.testing.assert_allclose(shadowed, only_right, rtol=0.03)
