@@ -13,7 +13,6 @@ import logging
 import time
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from mgslam.config.tracking import TrackingConfig
@@ -28,11 +27,15 @@ from mgslam.features import (
     search_lines_by_projection,
 )
 from mgslam.features.matching import project_points, rotation_consistent
-from mgslam.geometry import exp_se3, invert, log_se3, transform_points
+from mgslam.geometry import invert, transform_points
 from mgslam.ops.optim import optimize_pose, search_by_projection
 from mgslam.tracking.depth_alignment import DepthMaps, DepthSources, depth_settings, depth_sources
+from mgslam.tracking.history import TrajectoryHistory
+from mgslam.tracking.keyframe_policy import KeyframeEvidence, need_keyframe
+from mgslam.tracking.landmark_creation import create_landmarks
 from mgslam.tracking.local_mapping import LocalMapper
 from mgslam.tracking.map import LINE, POINT, Keyframe, Map
+from mgslam.tracking.motion_model import MAX_MOTION_GAP, MotionModel
 from mgslam.tracking.observations import (
     FrameObservations,
     close_depth_m,
@@ -41,14 +44,15 @@ from mgslam.tracking.observations import (
     point_rows,
     solver_settings,
 )
+from mgslam.tracking.relocalisation import Relocaliser
 from mgslam.types import Camera, Frame
 from mgslam.utils import StageTimer
 
 logger = logging.getLogger(__name__)
 
 STATE_OK, STATE_LOST, STATE_INIT = "ok", "lost", "init"
-#: The motion model is not used across more than this many frames since the last tracked one.
-MAX_MOTION_GAP = 5
+#: A relocalisation by depth alone needs this fraction of the frame's depth points as inliers.
+RELOCALISATION_DEPTH_FRACTION = 0.8
 
 
 @dataclass
@@ -143,12 +147,12 @@ class Tracker:
         self._depth = DepthMaps(camera, self.config.depth) if self.config.depth.enabled else None
         self._depth_settings = depth_settings(self.config.depth)
         self._last: _Current | None = None
-        self._velocity: np.ndarray | None = None
+        self._motion = MotionModel()
         self._ref_kf: Keyframe | None = None
         self._last_kf_index = -(10**9)
         self._last_reloc_index = -(10**9)
-        self._reloc_cursor = 0
-        self._history: list[tuple[float, Keyframe | None, np.ndarray, str]] = []
+        self._relocaliser = Relocaliser(self.map, camera, self.config)
+        self._history = TrajectoryHistory()
         self._closed = False
 
     # ---- public API ----
@@ -188,14 +192,8 @@ class Tracker:
         Tracked frames are stored relative to their reference keyframe (ORB-SLAM), so poses
         reflect the keyframes' latest bundle adjustment.
         """
-        ts, poses, states = [], [], []
         with self.map.lock:
-            for timestamp, ref, pose, state in self._history:
-                cam_from_world = pose @ ref.cam_from_world if ref is not None else pose
-                ts.append(timestamp)
-                poses.append(invert(cam_from_world))
-                states.append(state)
-        return np.asarray(ts, np.float64), np.asarray(poses).reshape(-1, 4, 4), states
+            return self._history.trajectory()
 
     def timing_summary(self) -> dict[str, dict[str, float]]:
         """Per-stage timing statistics of tracking and of local mapping (``mapping/...``)."""
@@ -251,7 +249,7 @@ class Tracker:
                 return self._lost(frame, timings, t0)
             kf = self._ref_kf
             timings["total"] = (time.perf_counter() - t0) * 1e3
-            self._history.append((cur.timestamp, kf, np.eye(4), STATE_INIT))
+            self._history.add_tracked(cur.timestamp, STATE_INIT, kf, kf.cam_from_world)
             return TrackResult(
                 kf.world_from_cam,
                 STATE_INIT,
@@ -290,7 +288,8 @@ class Tracker:
         if source == "relocalisation":
             logger.info("frame %d relocalised against keyframe %d", cur.index, self._ref_kf.id)
 
-        self._update_motion(cur)
+        if self._last is not None:
+            self._motion.update(self._last.index, self._last.cam_from_world, cur.index, cur.cam_from_world)
         kf = None
         with self.timer.stage("keyframe"):
             if self._need_keyframe(cur, n_p + n_l):
@@ -300,7 +299,7 @@ class Tracker:
             timings["local_mapping"] = self._mapper.last_process_ms
         self._last = cur
         ref = self._ref_kf
-        self._history.append((cur.timestamp, ref, cur.cam_from_world @ ref.world_from_cam, STATE_OK))
+        self._history.add_tracked(cur.timestamp, STATE_OK, ref, cur.cam_from_world)
         timings["total"] = (time.perf_counter() - t0) * 1e3
         self.timer.add("total", timings["total"])
         return TrackResult(
@@ -333,16 +332,12 @@ class Tracker:
         """cam_from_world predicted for frame ``index`` from the last tracked frame."""
         if self._last is None:
             return None
-        gap = index - self._last.index
-        if self._velocity is None or gap > MAX_MOTION_GAP or gap < 1:
-            return self._last.cam_from_world.copy()
-        step = self._velocity if gap == 1 else exp_se3(gap * log_se3(self._velocity))
-        return step @ self._last.cam_from_world
+        return self._motion.predict(self._last.index, self._last.cam_from_world, index)
 
     def _lost(self, frame: Frame, timings: dict, t0: float) -> TrackResult:
         predicted = self._predicted(frame.index)
         cam_from_world = predicted if predicted is not None else np.eye(4)
-        self._history.append((float(frame.timestamp), None, cam_from_world, STATE_LOST))
+        self._history.add_lost(float(frame.timestamp), STATE_LOST, cam_from_world)
         timings["total"] = (time.perf_counter() - t0) * 1e3
         return TrackResult(invert(cam_from_world), STATE_LOST, timings_ms=timings)
 
@@ -367,18 +362,6 @@ class Tracker:
         points = int(cur.solve_stats.get("depth_points", 0))
         need = self.config.depth.min_inlier_fraction if fraction is None else fraction
         return points > 0 and cur.solve_stats.get("depth_inliers", 0) >= need * points
-
-    def _update_motion(self, cur: _Current) -> None:
-        if (
-            self._last is None
-            or cur.index - self._last.index > MAX_MOTION_GAP
-            or cur.index <= self._last.index
-        ):
-            self._velocity = None
-            return
-        delta = cur.cam_from_world @ invert(self._last.cam_from_world)
-        gap = cur.index - self._last.index
-        self._velocity = delta if gap == 1 else exp_se3(log_se3(delta) / gap)
 
     # ---- initialisation and keyframes ----
 
@@ -405,47 +388,36 @@ class Tracker:
         return True
 
     def _need_keyframe(self, cur: _Current, n_inliers: int) -> bool:
-        """ORB-SLAM2's RGB-D keyframe policy (points and lines count alike)."""
         c = self.config
-        since = cur.index - self._last_kf_index
         n_kfs = len(self.map.keyframes)
-        if since < c.kf_min_frames:
-            return False
-        if cur.index - self._last_reloc_index < c.kf_max_frames and n_kfs > c.kf_max_frames:
-            return False
         # ORB-SLAM2 counts an RGB-D observation twice and asks for 2 (3 beyond two keyframes):
         # with few keyframes every landmark counts, later those seen by two keyframes.
         min_obs = 2 if n_kfs > 2 else 1
         ref = self._ref_kf
         with self.map.lock:
-            ref_matches = 0
+            ref_tracked = 0
             for kind, lms in ((POINT, ref.point_lm), (LINE, ref.line_lm)):
                 table = self.map.table(kind)
                 lms = lms[lms >= 0]
-                ref_matches += int(np.count_nonzero(table.alive[lms] & (table.n_obs[lms] >= min_obs)))
+                ref_tracked += int(np.count_nonzero(table.alive[lms] & (table.n_obs[lms] >= min_obs)))
         depth = cur.features.points.depth_m
         close = (depth > 0) & (depth < close_depth_m(c))
-        tracked_close = int((close & (cur.point_lm >= 0)).sum())
-        untracked_close = int((close & (cur.point_lm < 0)).sum())
-        need_close = tracked_close < c.kf_close_tracked and untracked_close > c.kf_close_untracked
-        th_ref = 0.4 if n_kfs < 2 else c.kf_ref_ratio
-        c1a = since >= c.kf_max_frames
-        c1b = self._mapper.idle
-        c1c = n_inliers < 0.25 * ref_matches or need_close
-        c2 = (n_inliers < th_ref * ref_matches or need_close) and n_inliers > 15
-        # Where depth carries the pose (few features), a keyframe is due once the frame's depth
-        # overlaps the nearest keyframes' too little.
-        depth_due = self._depth is not None and not self._depth_supported(cur, c.depth.kf_min_overlap)
-        if not depth_due and (not c2 or not (c1a or c1b or c1c)):
-            return False
-        return self._mapper.idle or self._mapper.queued() < 3
+        evidence = KeyframeEvidence(
+            frames_since_keyframe=cur.index - self._last_kf_index,
+            frames_since_relocalisation=cur.index - self._last_reloc_index,
+            n_keyframes=n_kfs,
+            n_inliers=n_inliers,
+            reference_tracked=ref_tracked,
+            tracked_close=int((close & (cur.point_lm >= 0)).sum()),
+            untracked_close=int((close & (cur.point_lm < 0)).sum()),
+            depth_overlap_low=self._depth is not None
+            and not self._depth_supported(cur, c.depth.kf_min_overlap),
+            mapper_idle=self._mapper.idle,
+            mapper_queued=self._mapper.queued(),
+        )
+        return need_keyframe(evidence, c)
 
     def _insert_keyframe(self, cur: _Current) -> Keyframe:
-        c = self.config
-        pts = cur.features.points
-        lines = cur.features.lines
-        world_from_cam = invert(cur.cam_from_world)
-        centre = world_from_cam[:3, 3]
         with self.map.lock:
             kf = Keyframe(
                 self.map.new_keyframe_id(),
@@ -466,45 +438,18 @@ class Tracker:
                         table.link(lm, kf.id, int(i))
                     else:
                         lms[i] = -1
-            # New points from depth, closest first.
-            cand = np.flatnonzero((kf.point_lm < 0) & pts.has_depth & (pts.depth_m < c.max_depth_m))
-            cand = cand[np.argsort(pts.depth_m[cand], kind="stable")][: c.new_points_per_keyframe]
-            x = transform_points(world_from_cam, pts.points_in_cam[cand].astype(np.float64))
-            dist = np.linalg.norm(x - centre, axis=1)
-            scale = cur.features.point_scale_factors.astype(np.float64)[pts.octave[cand]]
-            new_points = self.map.points.add(
-                x,
-                pts.descriptors[cand],
+            new_points, new_lines = create_landmarks(
+                self.map.points,
+                self.map.lines,
                 kf.id,
-                cand,
-                dist * scale,
-                (x - centre) / np.maximum(dist, 1e-9)[:, None],
+                cur.features,
+                invert(cur.cam_from_world),
+                kf.point_lm,
+                kf.line_lm,
+                self.config,
             )
-            kf.point_lm[cand] = new_points
-            cur.point_lm[cand] = new_points
-            # New lines from their 3D fit.
-            lcand = np.flatnonzero((kf.line_lm < 0) & lines.valid_3d)
-            ends = lines.endpoints_in_cam[lcand].astype(np.float64)
-            ends_w = np.concatenate(
-                [
-                    transform_points(world_from_cam, ends[:, :3]),
-                    transform_points(world_from_cam, ends[:, 3:]),
-                ],
-                axis=1,
-            )
-            mid = 0.5 * (ends_w[:, :3] + ends_w[:, 3:])
-            ldist = np.linalg.norm(mid - centre, axis=1)
-            lscale = cur.features.line_scale_factors.astype(np.float64)[lines.octave[lcand]]
-            new_lines = self.map.lines.add(
-                ends_w,
-                lines.descriptors[lcand],
-                kf.id,
-                lcand,
-                ldist * lscale,
-                (mid - centre) / np.maximum(ldist, 1e-9)[:, None],
-            )
-            kf.line_lm[lcand] = new_lines
-            cur.line_lm[lcand] = new_lines
+            cur.point_lm[kf.point_lm >= 0] = kf.point_lm[kf.point_lm >= 0]
+            cur.line_lm[kf.line_lm >= 0] = kf.line_lm[kf.line_lm >= 0]
         self._ref_kf = kf
         self._last_kf_index = cur.index
         if self._depth is not None:
@@ -562,11 +507,7 @@ class Tracker:
 
         Returns which one succeeded (``"motion"``, ``"reference"``, ``"relocalisation"``) or None.
         """
-        if (
-            self._last is not None
-            and self._velocity is not None
-            and cur.index - self._last.index <= MAX_MOTION_GAP
-        ):
+        if self._last is not None and self._motion.usable(self._last.index, cur.index):
             if self._track_motion_model(cur):
                 return "motion"
         if self._last is not None and cur.index - self._last.index <= MAX_MOTION_GAP:
@@ -582,7 +523,7 @@ class Tracker:
         ok = self._relocalise(cur)
         if ok:
             self._last_reloc_index = cur.index
-            self._velocity = None
+            self._motion.reset()
         logger.debug("frame %d: relocalisation %s", cur.index, "succeeded" if ok else "failed")
         return "relocalisation" if ok else None
 
@@ -723,55 +664,35 @@ class Tracker:
         return n_p + n_l >= c.min_pose_inliers
 
     def _relocalise(self, cur: _Current) -> bool:
-        """Brute-force descriptor matching against keyframes, EPnP-RANSAC, pose optimisation."""
+        """Points: EPnP against candidate keyframes, then pose optimisation; where that fails,
+        depth: the combined alignment started at each keyframe nearest the last tracked pose."""
         c = self.config
-        kfs = sorted(self.map.live_keyframes(), key=lambda k: -k.id)
-        if not kfs:
-            return False
-        n = min(c.relocalisation_candidates, len(kfs))
-        start = self._reloc_cursor % len(kfs)
-        self._reloc_cursor += n
-        pf = cur.features.points
-        for kf in (kfs + kfs)[start : start + n]:
-            with self.map.lock:
-                sel = np.flatnonzero(kf.point_lm >= 0)
-                sel = sel[self.map.points.alive[kf.point_lm[sel]]]
-                lms = kf.point_lm[sel].copy()
-                geometry = self.map.points.geometry[lms].copy()
-            kp = kf.features.points
-            m = match_points(
-                kp.descriptors[sel],
-                pf.descriptors,
-                angle_a_deg=kp.angle_deg[sel],
-                angle_b_deg=pf.angle_deg,
-                config=c.features.matching,
-            )
-            if len(m) < c.min_reference_matches:
+        for kf in self._relocaliser.candidates():
+            found = self._relocaliser.pnp(kf, cur.features.points)
+            if found is None:
                 continue
-            ok, rvec, tvec, inliers = cv2.solvePnPRansac(
-                geometry[m.index_a],
-                pf.keypoints_px[m.index_b].astype(np.float64),
-                self.camera.K,
-                None,
-                iterationsCount=200,
-                reprojectionError=5.0,
-                confidence=0.99,
-                flags=cv2.SOLVEPNP_EPNP,
-            )
-            if not ok or inliers is None or len(inliers) < c.min_pose_inliers:
-                continue
-            inliers = inliers.reshape(-1)
-            start_pose = np.eye(4)
-            start_pose[:3, :3] = cv2.Rodrigues(rvec)[0]
-            start_pose[:3, 3] = tvec.reshape(3)
-            cur.point_lm[:] = -1
-            cur.point_lm[m.index_b[inliers]] = lms[m.index_a[inliers]]
-            n_p, _ = self._optimise(cur, start_pose)
+            cur.clear_associations()
+            cur.point_lm[found.keypoint_index] = found.landmark_id
+            n_p, _ = self._optimise(cur, found.cam_from_world)
             if n_p >= c.min_reference_matches:
                 self._ref_kf = kf
-                logger.debug(
-                    "frame %d: relocalisation candidate keyframe %d (%d inliers)", cur.index, kf.id, n_p
-                )
+                return True
+        return self._relocalise_depth(cur)
+
+    def _relocalise_depth(self, cur: _Current) -> bool:
+        if self._depth is None or self._last is None:
+            return False
+        with self.map.lock:
+            poses = {k: self.map.keyframes[k].cam_from_world.copy() for k in self._depth.ids()}
+            poses = {k: p for k, p in poses.items() if not self.map.keyframes[k].bad}
+        for kf_id in self._depth.nearest(
+            self._last.cam_from_world, poses, self.config.depth.target_keyframes
+        ):
+            cur.clear_associations()
+            self._optimise(cur, poses[kf_id])
+            well_posed = cur.solve_stats.get("min_eigenvalue", 0.0) >= self.config.lost_min_eigenvalue
+            if well_posed and self._depth_supported(cur, RELOCALISATION_DEPTH_FRACTION):
+                self._ref_kf = self.map.keyframes[kf_id]
                 return True
         return False
 
