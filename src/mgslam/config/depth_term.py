@@ -19,6 +19,13 @@ class DepthTermConfig:
     """What the tracker's dense point-to-plane term uses."""
 
     enabled: bool = doc_field(True, "add point-to-plane residuals of the frame's depth to pose optimisation")
+    max_feature_inliers: int = doc_field(
+        120,
+        "the term joins a pose optimisation whose points and lines alone track fewer inliers than this "
+        "(or leave it ill-conditioned); a keyframe is due for depth overlap only then. Where features "
+        "abound it is left out: on TUM fr1/rpy, whose depth lags the colour image, the term always on "
+        "(with keyframes for depth overlap) gave 3.30 cm ATE against 2.26 cm without it",
+    )
     source_stride_px: int = doc_field(
         8, "finest source level samples every this many pixels (the coarse level 2x)"
     )
@@ -36,6 +43,9 @@ class DepthTermConfig:
         0.5, "a pose from depth alone (few features) needs this fraction of the source points as inliers"
     )
 
+    min_init_points: int = doc_field(
+        20, "with the depth term, the map starts at the first frame with this many points with depth"
+    )
     kf_min_overlap: float = doc_field(
         0.75,
         "a keyframe is due when fewer than this fraction of the frame's depth points align with the "
@@ -50,6 +60,8 @@ class DepthTermConfig:
             "target_keyframes",
             "kept_keyframes",
             "num_threads",
+            "min_init_points",
+            "max_feature_inliers",
         ):
             check(getattr(self, name) >= 1, o, name, f"must be >= 1, got {getattr(self, name)}")
         check(

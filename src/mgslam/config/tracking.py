@@ -36,9 +36,9 @@ class TrackingConfig:
         metadata={"doc": "the dense point-to-plane term of pose optimisation (depth alignment)"},
     )
     lost_min_eigenvalue: float = doc_field(
-        1e4,
+        2e3,
         "a frame is lost when the smallest eigenvalue of its pose problem's Hessian (1/m^2 and 1/rad^2) "
-        "falls below this: the pose is ill-determined (1e4 = about 1 cm / 0.6 deg standard deviation)",
+        "falls below this: the pose is ill-determined (2e3 = about 2 cm / 1.3 deg standard deviation)",
     )
     use_line_reprojection: bool = doc_field(
         True, "use the 2D line reprojection error (when lines are extracted)"

@@ -40,10 +40,14 @@ class RunDirectory:
     def write_trajectory(
         self, timestamps_s: np.ndarray, world_from_cam: np.ndarray, states: list[str]
     ) -> None:
-        """Every frame's pose (TUM) and, beside it, one tracking state per frame."""
+        """Every frame's pose (TUM) and, beside it, one tracking state per frame; the row of a lost
+        frame (whose pose is the motion-model estimate) follows a ``# lost`` comment line."""
+        notes = ["lost: tracking failed, motion-model estimate" if s == "lost" else None for s in states]
         atomic_write_text(
             self.trajectory,
-            format_tum_trajectory(timestamps_s, world_from_cam, header="mgslam estimate, camera-to-world"),
+            format_tum_trajectory(
+                timestamps_s, world_from_cam, header="mgslam estimate, camera-to-world", notes=notes
+            ),
         )
         lines = ["# timestamp state"] + [f"{t:.6f} {s}" for t, s in zip(timestamps_s, states, strict=True)]
         atomic_write_text(self.tracking_states, "\n".join(lines) + "\n")

@@ -52,17 +52,27 @@ def read_tum_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return data[:, 0], world_from_cam
 
 
-def format_tum_trajectory(timestamps_s: np.ndarray, world_from_cam: np.ndarray, header: str = "") -> str:
-    """TUM text for N timestamps and N×4×4 transforms (quaternions xyzw, w >= 0)."""
+def format_tum_trajectory(
+    timestamps_s: np.ndarray,
+    world_from_cam: np.ndarray,
+    header: str = "",
+    notes: list[str | None] | None = None,
+) -> str:
+    """TUM text for N timestamps and N×4×4 transforms (quaternions xyzw, w >= 0).
+
+    ``notes``: optional N per-row notes, each written as a ``# note`` comment line just before its
+    row (TUM readers skip comment lines, so the file stays a plain TUM trajectory).
+    """
     quats = Rotation.from_matrix(world_from_cam[:, :3, :3]).as_quat()
     quats[quats[:, 3] < 0] *= -1
     lines = [f"# {h}" for h in header.splitlines()] if header else []
     lines.append("# timestamp tx ty tz qx qy qz qw")
-    for ts, T, q in zip(timestamps_s, world_from_cam, quats, strict=True):
+    notes = [None] * len(timestamps_s) if notes is None else notes
+    for ts, T, q, note in zip(timestamps_s, world_from_cam, quats, notes, strict=True):
         t = T[:3, 3]
-        lines.append(
-            f"{ts:.6f} {t[0]:.7f} {t[1]:.7f} {t[2]:.7f} {q[0]:.7f} {q[1]:.7f} {q[2]:.7f} {q[3]:.7f}"
-        )
+        if note:
+            lines.append(f"# {note}")
+        lines.append(f"{ts:.6f} {t[0]:.7f} {t[1]:.7f} {t[2]:.7f} {q[0]:.7f} {q[1]:.7f} {q[2]:.7f} {q[3]:.7f}")
     return "\n".join(lines) + "\n"
 
 

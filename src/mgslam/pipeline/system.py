@@ -34,6 +34,8 @@ from mgslam.utils.memory import peak_resident_bytes, resident_bytes
 logger = logging.getLogger(__name__)
 
 STATE_SKIPPED = "skipped"
+#: A run that lost more than this fraction of its frames says so (summary line, metrics.json).
+LOST_WARNING_FRACTION = 0.1
 #: The run's memory is sampled every this many frames (metrics.json ``memory``).
 MEMORY_EVERY_FRAMES = 50
 
@@ -51,15 +53,19 @@ class RunSummary:
     wall_s: float
     tracking_fps: float
     resumed_messages: int
+    lost_fraction: float = 0.0
+    #: Empty, or a warning that tracking lost too much of the sequence for the run to be trusted.
+    warning: str = ""
 
     def line(self) -> str:
         """One human-readable line: frames, keyframes, mapped frames, losses, map size, speed."""
-        return (
+        text = (
             f"{self.n_frames} frames, {self.n_keyframes} keyframes "
             f"(+{self.n_mapping_frames} mapping frames), {self.n_lost} lost, {self.n_skipped} skipped, "
             f"{self.n_gaussians} Gaussians; "
             f"tracking {self.tracking_fps:.1f} FPS; {self.wall_s:.0f} s"
         )
+        return f"{text}; WARNING: {self.warning}" if self.warning else text
 
 
 class SlamSystem:
@@ -247,16 +253,27 @@ class SlamSystem:
                 self.checkpoint.save(worker.n_done, self.mapper.state_dict(), self.config)
         timings = self.tracker.timing_summary()
         n_tracked = sum(1 for s in states if s != STATE_SKIPPED)
+        n_lost = sum(1 for s in states if s == STATE_LOST)
+        lost_fraction = n_lost / max(1, len(states))
+        warning = ""
+        if lost_fraction > LOST_WARNING_FRACTION:
+            warning = (
+                f"tracking lost {100 * lost_fraction:.0f}% of the frames; their poses are motion-model "
+                "guesses (tracking_states.txt, '# lost' rows in trajectory.txt)"
+            )
+            logger.warning("%s: %s", self.run_dir.root, warning)
         summary = RunSummary(
             n_frames=len(states),
             n_keyframes=len(keyframes),
             n_mapping_frames=0 if self.mapping_frames is None else len(self.mapping_frames.frames),
-            n_lost=sum(1 for s in states if s == STATE_LOST),
+            n_lost=n_lost,
             n_skipped=len(self._skipped),
             n_gaussians=n_gaussians,
             wall_s=wall_s,
             tracking_fps=n_tracked / self._tracking_s if self._tracking_s > 0 else float("nan"),
             resumed_messages=skip,
+            lost_fraction=lost_fraction,
+            warning=warning,
         )
         metrics = {
             "run": dataclasses.asdict(summary) | {"complete": final, "dataset": str(self.sequence.path)},

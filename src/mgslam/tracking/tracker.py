@@ -240,10 +240,7 @@ class Tracker:
             np.eye(4),
             frame.depth,
         )
-        if self._depth is not None:
-            with self.timer.stage("depth"):
-                cur.depth_src = depth_sources(frame.depth, self.camera, self.config.depth)
-            timings["depth"] = self.timer.last_ms("depth")
+
         if not self.initialised:
             if not self._initialise(cur):
                 return self._lost(frame, timings, t0)
@@ -368,12 +365,16 @@ class Tracker:
     def _initialise(self, cur: _Current) -> bool:
         pts = cur.features.points
         usable = pts.has_depth & (pts.depth_m < self.config.max_depth_m)
-        if int(usable.sum()) < self.config.min_init_points:
+        # With the depth term the map's depth carries the first poses: a few points suffice.
+        needed = self.config.min_init_points
+        if self._depth is not None:
+            needed = min(needed, self.config.depth.min_init_points)
+        if int(usable.sum()) < needed:
             logger.info(
                 "frame %d: %d points with depth, waiting for %d",
                 cur.index,
                 usable.sum(),
-                self.config.min_init_points,
+                needed,
             )
             return False
         cur.cam_from_world = np.eye(4)
@@ -411,6 +412,7 @@ class Tracker:
             tracked_close=int((close & (cur.point_lm >= 0)).sum()),
             untracked_close=int((close & (cur.point_lm < 0)).sum()),
             depth_overlap_low=self._depth is not None
+            and n_inliers < c.depth.max_feature_inliers
             and not self._depth_supported(cur, c.depth.kf_min_overlap),
             mapper_idle=self._mapper.idle,
             mapper_queued=self._mapper.queued(),
@@ -462,8 +464,10 @@ class Tracker:
     def _optimise(self, cur: _Current, start: np.ndarray) -> tuple[int, int]:
         """Pose optimisation over the current associations; drops outliers.
 
-        Returns the point and line landmark inliers (temporary visual-odometry points help the
-        pose but are not counted).
+        Points and lines first; where they track the frame weakly (fewer inliers than
+        ``depth.max_feature_inliers``, or an ill-conditioned problem), the same problem again from
+        ``start`` with the dense depth term. Returns the point and line landmark inliers
+        (temporary visual-odometry points help the pose but are not counted).
         """
         pi = np.flatnonzero(cur.point_lm >= 0)
         li = np.flatnonzero(cur.line_lm >= 0)
@@ -471,16 +475,24 @@ class Tracker:
             pts = self.map.points.geometry[cur.point_lm[pi]].copy()
             lns = self.map.lines.geometry[cur.line_lm[li]].copy()
         rows = np.concatenate([pi, cur.vo_index])
-        pose, result = optimize_pose(
+        problem = (
             self._settings,
             start,
             np.concatenate([pts, cur.vo_in_world]),
             point_rows(cur.obs, rows),
             lns,
             line_rows(cur.obs, li, lns, start),
-            depth=self._depth_problem(cur, start),
-            depth_settings=self._depth_settings,
         )
+        pose, result = optimize_pose(*problem)
+        n_map = int(result.point_inlier[: len(pi)].sum()) + int(result.line_inlier.sum())
+        weak = (
+            n_map < self.config.depth.max_feature_inliers
+            or result.stats["min_eigenvalue"] < self.config.lost_min_eigenvalue
+        )
+        if weak and self._depth is not None:
+            depth = self._depth_problem(cur, start)
+            if depth is not None:
+                pose, result = optimize_pose(*problem, depth=depth, depth_settings=self._depth_settings)
         cur.solve_stats = result.stats
         map_inlier, vo_inlier = result.point_inlier[: len(pi)], result.point_inlier[len(pi) :]
         cur.point_lm[pi[~map_inlier]] = -1
@@ -491,8 +503,11 @@ class Tracker:
 
     def _depth_problem(self, cur: _Current, cam_from_world: np.ndarray):
         """The dense term of ``cur`` against the kept keyframes nearest ``cam_from_world``."""
-        if self._depth is None or cur.depth_src is None:
+        if self._depth is None:
             return None
+        if cur.depth_src is None:  # sampled on first use: frames with plenty of features never need it
+            with self.timer.stage("depth_sources"):
+                cur.depth_src = depth_sources(cur.depth_m, self.camera, self.config.depth)
         with self.map.lock:
             poses = {
                 k: self.map.keyframes[k].cam_from_world.copy()

@@ -1,4 +1,5 @@
-"""End-to-end tracking on a short real sequence (ICL-NUIM office kt0, ../shared/data)."""
+"""End-to-end tracking on ICL-NUIM office kt0 (../shared/data) and its synthetic twin, the first
+frames of the embedded ``room`` preset (so that a fresh clone checks tracking too)."""
 
 from __future__ import annotations
 
@@ -14,8 +15,6 @@ from mgslam.eval.trajectory import absolute_trajectory_error, associate_poses
 from mgslam.tracking import STATE_INIT, STATE_LOST, STATE_OK, Tracker
 from mgslam.types import Camera
 
-pytestmark = pytest.mark.shared_data
-
 
 def _ate_m(sequence, timestamps, poses) -> float:
     gt_ts, gt_poses = sequence.ground_truth()
@@ -23,9 +22,12 @@ def _ate_m(sequence, timestamps, poses) -> float:
     return absolute_trajectory_error(pairs.gt_world_from_cam, pairs.est_world_from_cam).stats.rmse
 
 
-@pytest.fixture
-def icl(shared_sequence):
-    return open_sequence(shared_sequence("icl_office_kt0"))
+@pytest.fixture(params=["synthetic_room", pytest.param("icl_office_kt0", marks=pytest.mark.shared_data)])
+def icl(request, shared_sequence):
+    """A sequence of 110+ frames with ground truth: ICL office kt0, or the synthetic twin."""
+    if request.param == "synthetic_room":
+        return request.getfixturevalue("synthetic_room")
+    return open_sequence(shared_sequence(request.param))
 
 
 def test_tracks_36_frames_of_icl_within_1cm(icl):

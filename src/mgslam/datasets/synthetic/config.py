@@ -50,6 +50,9 @@ class SynthConfig:
     width: int = doc_field(640, "image width in pixels")
     height: int = doc_field(480, "image height in pixels")
     focal_px_at_640: float = doc_field(525.0, "focal length for a 640 px wide image; scales with width")
+    first_frames: int | None = doc_field(
+        None, "write only the first N frames of the planned trajectory (same path and speed); None = all"
+    )
     fps: float = doc_field(30.0, "frame rate that sets the timestamps (s = index / fps)")
     noise: bool = doc_field(True, "apply the Kinect-like depth noise to the trajectory frames")
     depth_noise: DepthNoiseConfig = field(
@@ -68,6 +71,12 @@ class SynthConfig:
     def __post_init__(self) -> None:
         name = type(self).__name__
         check(self.frames is None or self.frames >= 2, name, "frames", "must be >= 2 (or None)")
+        check(
+            self.first_frames is None or self.first_frames >= 2,
+            name,
+            "first_frames",
+            "must be >= 2 (or None)",
+        )
         check(self.width >= 16 and self.height >= 16, name, "width/height", "must be >= 16 pixels")
         check(self.focal_px_at_640 > 0, name, "focal_px_at_640", "must be > 0")
         check(self.fps > 0, name, "fps", "must be > 0")

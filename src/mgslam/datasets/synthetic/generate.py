@@ -295,6 +295,13 @@ def _generate(
     with timer.stage("path"):
         free = FreeSpace(scene)
         path = plan_path(scene, n_frames, config.fps, np.random.default_rng([config.seed, 1]), free)
+    if config.first_frames is not None and config.first_frames < n_frames:
+        n_frames = config.first_frames
+        path = replace(
+            path,
+            manhattan_from_cam=path.manhattan_from_cam[:n_frames],
+            timestamps_s=path.timestamps_s[:n_frames],
+        )
     with timer.stage("lighting"):
         renderer = Renderer(
             scene,
