@@ -20,7 +20,7 @@ class DepthTermConfig:
 
     enabled: bool = doc_field(True, "add point-to-plane residuals of the frame's depth to pose optimisation")
     max_feature_inliers: int = doc_field(
-        120,
+        250,
         "the term joins a pose optimisation whose points and lines alone track fewer inliers than this "
         "(or leave it ill-conditioned); a keyframe is due for depth overlap only then. Where features "
         "abound it is left out: on TUM fr1/rpy, whose depth lags the colour image, the term always on "

@@ -32,6 +32,7 @@ accuracy needs double precision). The numpy ``*_reference`` functions are the te
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,6 +45,14 @@ CHI2_2DOF = 5.991
 
 #: Block kinds of :func:`linearize_block`.
 KIND_POINT, KIND_LINE_2D, KIND_LINE_3D, KIND_POINT_DEPTH = 0, 1, 2, 3
+
+
+def _to_native(settings, native):
+    """Copies every field of a settings dataclass onto its native twin (ints stay ints)."""
+    for f in dataclasses.fields(settings):
+        value = getattr(settings, f.name)
+        setattr(native, f.name, int(value) if isinstance(value, int) else float(value))
+    return native
 
 
 @dataclass(frozen=True)
@@ -78,23 +87,7 @@ class SolverSettings:
     num_threads: int = 1
 
     def native(self):
-        s = core().OptimSettings()
-        for name in (
-            "fx",
-            "fy",
-            "cx",
-            "cy",
-            "bf",
-            "beta",
-            "chi2_mono",
-            "chi2_depth",
-            "chi2_line",
-            "min_depth_m",
-        ):
-            setattr(s, name, float(getattr(self, name)))
-        for name in ("rounds", "iterations", "robust_rounds", "num_threads"):
-            setattr(s, name, int(getattr(self, name)))
-        return s
+        return _to_native(self, core().OptimSettings())
 
 
 @dataclass(frozen=True)
@@ -118,12 +111,7 @@ class DepthSettings:
     num_threads: int = 1
 
     def native(self):
-        s = core().DepthSettings()
-        for name in ("weight", "gate_m", "huber_delta", "normal_cos"):
-            setattr(s, name, float(getattr(self, name)))
-        for name in ("coarse_rounds", "num_threads"):
-            setattr(s, name, int(getattr(self, name)))
-        return s
+        return _to_native(self, core().DepthSettings())
 
 
 @dataclass

@@ -180,18 +180,33 @@ class DepthMaps:
         ids = [k for k in kf_ids if k in self._maps and k in kf_poses]
         if not ids or not len(sources):
             return None
-        maps = [self._maps[k] for k in ids]
-        return DepthProblem(
-            sources.points,
-            sources.normals,
-            sources.sigma,
-            sources.level,
-            np.stack([m.vertex for m in maps]),
-            np.stack([m.normal for m in maps]),
-            np.stack([m.sigma for m in maps]),
+        return depth_problem(
+            sources,
+            [self._maps[k] for k in ids],
             np.stack([kf_poses[k] for k in ids]),
             target_intrinsics(self.camera, self.config.target_stride_px),
         )
+
+
+def depth_problem(
+    sources: DepthSources,
+    maps: list[KeyframeDepth],
+    kf_from_world: np.ndarray,
+    intrinsics: tuple[float, float, float, float],
+) -> DepthProblem:
+    """The dense term of ``sources`` against keyframe ``maps`` (K×4×4 ``kf_from_world``, the maps'
+    intrinsics)."""
+    return DepthProblem(
+        sources.points,
+        sources.normals,
+        sources.sigma,
+        sources.level,
+        np.stack([m.vertex for m in maps]),
+        np.stack([m.normal for m in maps]),
+        np.stack([m.sigma for m in maps]),
+        kf_from_world,
+        intrinsics,
+    )
 
 
 def depth_settings(config: DepthTermConfig) -> DepthSettings:

@@ -8,7 +8,7 @@ import pytest
 from mgslam.config.depth_term import DepthTermConfig
 from mgslam.geometry import exp_se3, invert
 from mgslam.ops import optim
-from mgslam.tracking.depth_alignment import depth_sources, keyframe_depth, target_intrinsics
+from mgslam.tracking.depth_alignment import depth_problem, depth_sources, keyframe_depth, target_intrinsics
 from mgslam.types import Camera
 
 CAMERA = Camera(262.5, 262.5, 159.5, 119.5, 320, 240)
@@ -39,16 +39,8 @@ def _problem(cam_from_world: np.ndarray, kf_from_worlds: list[np.ndarray], confi
     config = config or DepthTermConfig(source_stride_px=2, target_stride_px=2)  # 4 / 8 px at 640 x 480
     src = depth_sources(_render_box(invert(cam_from_world), box=box), CAMERA, config)
     maps = [keyframe_depth(_render_box(invert(k), box=box), CAMERA, config) for k in kf_from_worlds]
-    return optim.DepthProblem(
-        src.points,
-        src.normals,
-        src.sigma,
-        src.level,
-        np.stack([m.vertex for m in maps]),
-        np.stack([m.normal for m in maps]),
-        np.stack([m.sigma for m in maps]),
-        np.stack(kf_from_worlds),
-        target_intrinsics(CAMERA, config.target_stride_px),
+    return depth_problem(
+        src, maps, np.stack(kf_from_worlds), target_intrinsics(CAMERA, config.target_stride_px)
     )
 
 
@@ -127,10 +119,7 @@ def test_a_single_plane_leaves_the_pose_ill_conditioned():
     wall = np.full((CAMERA.height, CAMERA.width), 2.0, np.float32)
     src = depth_sources(wall, CAMERA, config)
     target = keyframe_depth(wall, CAMERA, config)
-    maps = (target.vertex[None], target.normal[None], target.sigma[None])
-    problem = optim.DepthProblem(
-        src.points, src.normals, src.sigma, src.level, *maps, kf[None], target_intrinsics(CAMERA, 2)
-    )
+    problem = depth_problem(src, [target], kf[None], target_intrinsics(CAMERA, 2))
     _, result = optim.optimize_pose(
         SETTINGS, kf, np.zeros((0, 3)), optim.PointObservations(np.zeros((0, 3)), np.zeros(0)), depth=problem
     )
