@@ -34,6 +34,7 @@ import os
 import platform
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -79,14 +80,18 @@ def _synthetic(preset: str, frames: int | None, seed: int = 0) -> Path:
     return out
 
 
-def _all_sequences(skip_synthetic: bool) -> dict[str, Path]:
-    sequences = {name: DATA / name for name in REFERENCE if (DATA / name).is_dir()}
+def _all_sequences(skip_synthetic: bool) -> dict[str, Callable[[], Path]]:
+    """Every known sequence by name; each value gives its folder (synthetic ones are generated on
+    first use, so that a run of some sequences generates only those)."""
+    sequences: dict[str, Callable[[], Path]] = {
+        name: (lambda name=name: DATA / name) for name in REFERENCE if (DATA / name).is_dir()
+    }
     if not skip_synthetic:
         for preset in SYNTH_PRESETS:
-            sequences[f"synthetic_{preset}"] = _synthetic(preset, None)
+            sequences[f"synthetic_{preset}"] = lambda preset=preset: _synthetic(preset, None)
         for preset in HARD_PRESETS:
             for seed in HARD_SEEDS:
-                sequences[f"synthetic_{preset}_seed{seed}"] = _synthetic(preset, None, seed)
+                sequences[f"synthetic_{preset}_seed{seed}"] = lambda p=preset, s=seed: _synthetic(p, None, s)
     return sequences
 
 
@@ -184,7 +189,7 @@ def main() -> None:
     print(f"tracking benchmark, preset {args.preset}, load {out['load_before']}")
     accuracy = {}
     for name in chosen:
-        seq = open_sequence(sequences[name])
+        seq = open_sequence(sequences[name]())
         accuracy[name] = run(seq, base, n)
         ref = REFERENCE.get(name, {})
         if "orbslam2_ate_cm" in ref:
@@ -198,7 +203,7 @@ def main() -> None:
 
     ablation = {}
     for name in [a for a in args.ablation.split(",") if a]:
-        seq = open_sequence(sequences[name])
+        seq = open_sequence(sequences[name]())
         ablation[name] = {label: run(seq, cfg, n) for label, cfg in _ablation_configs(base).items()}
         for r in ablation[name].values():
             r["ate_vs_points"] = round(r["ate_cm"] / ablation[name]["points"]["ate_cm"], 3)
@@ -213,7 +218,7 @@ def main() -> None:
         for name in ("icl_office_kt0", "tum_fr1_rpy"):
             if name not in sequences:
                 continue
-            seq = open_sequence(sequences[name])
+            seq = open_sequence(sequences[name]())
             threaded = dataclasses.replace(base, offline=False)
             speed[name] = {"load_before": _load()}
             speed[name]["default"] = run(seq, threaded, n)
