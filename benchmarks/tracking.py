@@ -170,7 +170,7 @@ def main() -> None:
     parser.add_argument("--preset", default="default", choices=TRACKING_PRESETS, help="accuracy runs")
     parser.add_argument("--skip-synthetic", action="store_true")
     parser.add_argument("--skip-speed", action="store_true")
-    parser.add_argument("--sequences", help="comma-separated accuracy sequences (default: all)")
+    parser.add_argument("--sequences", help="comma-separated accuracy sequences (default: all; '' = none)")
     parser.add_argument(
         "--ablation", default=",".join(DEFAULT_ABLATION), help="ablation sequences ('' = none)"
     )
@@ -181,7 +181,7 @@ def main() -> None:
     machine = platform.processor() or platform.machine()
     out: dict = {"preset": args.preset, "load_before": _load(), "machine": machine}
     sequences = _all_sequences(args.skip_synthetic)
-    chosen = args.sequences.split(",") if args.sequences else list(sequences)
+    chosen = list(sequences) if args.sequences is None else [a for a in args.sequences.split(",") if a]
     missing = [name for name in chosen + [a for a in args.ablation.split(",") if a] if name not in sequences]
     if missing:
         parser.error(f"unknown or absent sequences: {', '.join(missing)}; known: {', '.join(sequences)}")
