@@ -261,7 +261,8 @@ class SlamSystem:
                 f"tracking lost {100 * lost_fraction:.0f}% of the frames; their poses are motion-model "
                 "guesses (tracking_states.txt, '# lost' rows in trajectory.txt)"
             )
-            logger.warning("%s: %s", self.run_dir.root, warning)
+            if final:
+                logger.warning("%s: %s", self.run_dir.root, warning)
         summary = RunSummary(
             n_frames=len(states),
             n_keyframes=len(keyframes),
