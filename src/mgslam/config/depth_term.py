@@ -20,11 +20,12 @@ class DepthTermConfig:
 
     enabled: bool = doc_field(True, "add point-to-plane residuals of the frame's depth to pose optimisation")
     max_feature_inliers: int = doc_field(
-        250,
+        150,
         "the term joins a pose optimisation whose points and lines alone track fewer inliers than this "
         "(or leave it ill-conditioned); a keyframe is due for depth overlap only then. Where features "
-        "abound it is left out: on TUM fr1/rpy, whose depth lags the colour image, the term always on "
-        "(with keyframes for depth overlap) gave 3.30 cm ATE against 2.26 cm without it",
+        "abound it is left out: on TUM fr1/rpy, whose depth lags the colour image, ATE was 3.30 cm with "
+        "the term always on, 2.43 cm below 250 inliers, 2.25 cm below 150 (2.26 cm without the term); "
+        "bare seed 0: 0.98 cm below 250, 0.78 cm below 150",
     )
     source_stride_px: int = doc_field(
         8, "finest source level samples every this many pixels (the coarse level 2x)"
