@@ -18,6 +18,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from mgslam.config.base import check, doc_field, validate_fields
+from mgslam.config.depth_term import DepthTermConfig
 from mgslam.config.features import FeatureConfig, feature_preset
 from mgslam.errors import ConfigError
 
@@ -29,6 +30,15 @@ class TrackingConfig:
     features: FeatureConfig = field(
         default_factory=lambda: feature_preset("fast"),
         metadata={"doc": "point and line features (default: the 'fast' feature preset)"},
+    )
+    depth: DepthTermConfig = field(
+        default_factory=DepthTermConfig,
+        metadata={"doc": "the dense point-to-plane term of pose optimisation (depth alignment)"},
+    )
+    lost_min_eigenvalue: float = doc_field(
+        2e3,
+        "a frame is lost when the smallest eigenvalue of its pose problem's Hessian (1/m^2 and 1/rad^2) "
+        "falls below this: the pose is ill-determined (2e3 = about 2 cm / 1.3 deg standard deviation)",
     )
     use_line_reprojection: bool = doc_field(
         True, "use the 2D line reprojection error (when lines are extracted)"
@@ -162,6 +172,16 @@ class TrackingConfig:
             "kf_min_frames",
             f"must be <= kf_max_frames ({self.kf_max_frames}), got {self.kf_min_frames}",
         )
+        o = "TrackingConfig"
+        check(0 < self.kf_ref_ratio <= 1, o, "kf_ref_ratio", "must be in (0, 1]")
+        check(0 < self.kf_cull_redundancy <= 1, o, "kf_cull_redundancy", "must be in (0, 1]")
+        check(self.kf_cull_observers >= 1, o, "kf_cull_observers", "must be >= 1")
+        check(0 <= self.landmark_min_found_ratio <= 1, o, "landmark_min_found_ratio", "must be in [0, 1]")
+        check(self.new_points_per_keyframe >= 0, o, "new_points_per_keyframe", "must be >= 0")
+        check(0 <= self.min_valid_depth_fraction < 1, o, "min_valid_depth_fraction", "must be in [0, 1)")
+        check(self.min_image_std >= 0, o, "min_image_std", "must be >= 0")
+        check(self.relocalisation_candidates >= 1, o, "relocalisation_candidates", "must be >= 1")
+        check(self.lost_min_eigenvalue >= 0, o, "lost_min_eigenvalue", "must be >= 0")
 
 
 def tracking_preset(name: str) -> TrackingConfig:

@@ -13,7 +13,6 @@ import logging
 import time
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from mgslam.config.tracking import TrackingConfig
@@ -28,10 +27,15 @@ from mgslam.features import (
     search_lines_by_projection,
 )
 from mgslam.features.matching import project_points, rotation_consistent
-from mgslam.geometry import exp_se3, invert, log_se3, transform_points
+from mgslam.geometry import invert, transform_points
 from mgslam.ops.optim import optimize_pose, search_by_projection
+from mgslam.tracking.depth_alignment import DepthMaps, DepthSources, depth_settings, depth_sources
+from mgslam.tracking.history import TrajectoryHistory
+from mgslam.tracking.keyframe_policy import KeyframeEvidence, need_keyframe
+from mgslam.tracking.landmark_creation import create_landmarks
 from mgslam.tracking.local_mapping import LocalMapper
 from mgslam.tracking.map import LINE, POINT, Keyframe, Map
+from mgslam.tracking.motion_model import MAX_MOTION_GAP, MotionModel
 from mgslam.tracking.observations import (
     FrameObservations,
     close_depth_m,
@@ -40,14 +44,15 @@ from mgslam.tracking.observations import (
     point_rows,
     solver_settings,
 )
+from mgslam.tracking.relocalisation import Relocaliser
 from mgslam.types import Camera, Frame
 from mgslam.utils import StageTimer
 
 logger = logging.getLogger(__name__)
 
 STATE_OK, STATE_LOST, STATE_INIT = "ok", "lost", "init"
-#: The motion model is not used across more than this many frames since the last tracked one.
-MAX_MOTION_GAP = 5
+#: A relocalisation by depth alone needs this fraction of the frame's depth points as inliers.
+RELOCALISATION_DEPTH_FRACTION = 0.8
 
 
 @dataclass
@@ -94,10 +99,15 @@ class _Current:
     point_lm: np.ndarray
     line_lm: np.ndarray
     cam_from_world: np.ndarray
+    #: The frame's depth (m) and its dense-term source points (None without the depth term).
+    depth_m: np.ndarray | None = None
+    depth_src: DepthSources | None = None
     #: Keypoints matched to temporary "visual odometry" points of the last frame (ORB-SLAM2
     #: RGB-D): their indices and the points (world) they observe; used by pose optimisation only.
     vo_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     vo_in_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    #: Statistics of the last pose optimisation (``min_eigenvalue``, ``depth_inliers``, ...).
+    solve_stats: dict = field(default_factory=dict)
 
     def clear_associations(self) -> None:
         self.point_lm[:] = -1
@@ -134,13 +144,15 @@ class Tracker:
         self._mapper = LocalMapper(
             self.map, camera, self.config, solver_settings(camera, self.config, bundle_adjustment=True)
         )
+        self._depth = DepthMaps(camera, self.config.depth) if self.config.depth.enabled else None
+        self._depth_settings = depth_settings(self.config.depth)
         self._last: _Current | None = None
-        self._velocity: np.ndarray | None = None
+        self._motion = MotionModel()
         self._ref_kf: Keyframe | None = None
         self._last_kf_index = -(10**9)
         self._last_reloc_index = -(10**9)
-        self._reloc_cursor = 0
-        self._history: list[tuple[float, Keyframe | None, np.ndarray, str]] = []
+        self._relocaliser = Relocaliser(self.map, camera, self.config)
+        self._history = TrajectoryHistory()
         self._closed = False
 
     # ---- public API ----
@@ -180,14 +192,8 @@ class Tracker:
         Tracked frames are stored relative to their reference keyframe (ORB-SLAM), so poses
         reflect the keyframes' latest bundle adjustment.
         """
-        ts, poses, states = [], [], []
         with self.map.lock:
-            for timestamp, ref, pose, state in self._history:
-                cam_from_world = pose @ ref.cam_from_world if ref is not None else pose
-                ts.append(timestamp)
-                poses.append(invert(cam_from_world))
-                states.append(state)
-        return np.asarray(ts, np.float64), np.asarray(poses).reshape(-1, 4, 4), states
+            return self._history.trajectory()
 
     def timing_summary(self) -> dict[str, dict[str, float]]:
         """Per-stage timing statistics of tracking and of local mapping (``mapping/...``)."""
@@ -232,13 +238,15 @@ class Tracker:
             np.full(len(features.points), -1, np.int64),
             np.full(len(features.lines), -1, np.int64),
             np.eye(4),
+            frame.depth,
         )
+
         if not self.initialised:
             if not self._initialise(cur):
                 return self._lost(frame, timings, t0)
             kf = self._ref_kf
             timings["total"] = (time.perf_counter() - t0) * 1e3
-            self._history.append((cur.timestamp, kf, np.eye(4), STATE_INIT))
+            self._history.add_tracked(cur.timestamp, STATE_INIT, kf, kf.cam_from_world)
             return TrackResult(
                 kf.world_from_cam,
                 STATE_INIT,
@@ -271,11 +279,14 @@ class Tracker:
                 if recently_relocalised
                 else self.config.min_local_map_inliers
             )
-            ok = n_p + n_l >= needed
+            ok = self._pose_accepted(cur, n_p + n_l, needed)
         if not ok:
             return self._lost(frame, timings, t0)
+        if source == "relocalisation":
+            logger.info("frame %d relocalised against keyframe %d", cur.index, self._ref_kf.id)
 
-        self._update_motion(cur)
+        if self._last is not None:
+            self._motion.update(self._last.index, self._last.cam_from_world, cur.index, cur.cam_from_world)
         kf = None
         with self.timer.stage("keyframe"):
             if self._need_keyframe(cur, n_p + n_l):
@@ -285,7 +296,7 @@ class Tracker:
             timings["local_mapping"] = self._mapper.last_process_ms
         self._last = cur
         ref = self._ref_kf
-        self._history.append((cur.timestamp, ref, cur.cam_from_world @ ref.world_from_cam, STATE_OK))
+        self._history.add_tracked(cur.timestamp, STATE_OK, ref, cur.cam_from_world)
         timings["total"] = (time.perf_counter() - t0) * 1e3
         self.timer.add("total", timings["total"])
         return TrackResult(
@@ -318,42 +329,52 @@ class Tracker:
         """cam_from_world predicted for frame ``index`` from the last tracked frame."""
         if self._last is None:
             return None
-        gap = index - self._last.index
-        if self._velocity is None or gap > MAX_MOTION_GAP or gap < 1:
-            return self._last.cam_from_world.copy()
-        step = self._velocity if gap == 1 else exp_se3(gap * log_se3(self._velocity))
-        return step @ self._last.cam_from_world
+        return self._motion.predict(self._last.index, self._last.cam_from_world, index)
 
     def _lost(self, frame: Frame, timings: dict, t0: float) -> TrackResult:
         predicted = self._predicted(frame.index)
         cam_from_world = predicted if predicted is not None else np.eye(4)
-        self._history.append((float(frame.timestamp), None, cam_from_world, STATE_LOST))
+        self._history.add_lost(float(frame.timestamp), STATE_LOST, cam_from_world)
         timings["total"] = (time.perf_counter() - t0) * 1e3
         return TrackResult(invert(cam_from_world), STATE_LOST, timings_ms=timings)
 
-    def _update_motion(self, cur: _Current) -> None:
-        if (
-            self._last is None
-            or cur.index - self._last.index > MAX_MOTION_GAP
-            or cur.index <= self._last.index
-        ):
-            self._velocity = None
-            return
-        delta = cur.cam_from_world @ invert(self._last.cam_from_world)
-        gap = cur.index - self._last.index
-        self._velocity = delta if gap == 1 else exp_se3(log_se3(delta) / gap)
+    def _pose_accepted(self, cur: _Current, n_inliers: int, needed: int) -> bool:
+        """Tracked when the pose problem is well conditioned (smallest Hessian eigenvalue) and
+        enough features are inliers, or the dense term agrees (a large inlier fraction)."""
+        min_eig = float(cur.solve_stats.get("min_eigenvalue", 0.0))
+        if min_eig < self.config.lost_min_eigenvalue:
+            logger.info(
+                "frame %d lost: ill-conditioned pose (smallest Hessian eigenvalue %.3g < %.3g), %d inliers",
+                cur.index,
+                min_eig,
+                self.config.lost_min_eigenvalue,
+                n_inliers,
+            )
+            return False
+        return n_inliers >= needed or self._depth_supported(cur)
+
+    def _depth_supported(self, cur: _Current, fraction: float | None = None) -> bool:
+        """The dense term of the last solve had at least ``fraction`` (default: the config's) of
+        its source points as inliers."""
+        points = int(cur.solve_stats.get("depth_points", 0))
+        need = self.config.depth.min_inlier_fraction if fraction is None else fraction
+        return points > 0 and cur.solve_stats.get("depth_inliers", 0) >= need * points
 
     # ---- initialisation and keyframes ----
 
     def _initialise(self, cur: _Current) -> bool:
         pts = cur.features.points
         usable = pts.has_depth & (pts.depth_m < self.config.max_depth_m)
-        if int(usable.sum()) < self.config.min_init_points:
+        # With the depth term the map's depth carries the first poses: a few points suffice.
+        needed = self.config.min_init_points
+        if self._depth is not None:
+            needed = min(needed, self.config.depth.min_init_points)
+        if int(usable.sum()) < needed:
             logger.info(
                 "frame %d: %d points with depth, waiting for %d",
                 cur.index,
                 usable.sum(),
-                self.config.min_init_points,
+                needed,
             )
             return False
         cur.cam_from_world = np.eye(4)
@@ -368,44 +389,37 @@ class Tracker:
         return True
 
     def _need_keyframe(self, cur: _Current, n_inliers: int) -> bool:
-        """ORB-SLAM2's RGB-D keyframe policy (points and lines count alike)."""
         c = self.config
-        since = cur.index - self._last_kf_index
         n_kfs = len(self.map.keyframes)
-        if since < c.kf_min_frames:
-            return False
-        if cur.index - self._last_reloc_index < c.kf_max_frames and n_kfs > c.kf_max_frames:
-            return False
         # ORB-SLAM2 counts an RGB-D observation twice and asks for 2 (3 beyond two keyframes):
         # with few keyframes every landmark counts, later those seen by two keyframes.
         min_obs = 2 if n_kfs > 2 else 1
         ref = self._ref_kf
         with self.map.lock:
-            ref_matches = 0
+            ref_tracked = 0
             for kind, lms in ((POINT, ref.point_lm), (LINE, ref.line_lm)):
                 table = self.map.table(kind)
                 lms = lms[lms >= 0]
-                ref_matches += int(np.count_nonzero(table.alive[lms] & (table.n_obs[lms] >= min_obs)))
+                ref_tracked += int(np.count_nonzero(table.alive[lms] & (table.n_obs[lms] >= min_obs)))
         depth = cur.features.points.depth_m
         close = (depth > 0) & (depth < close_depth_m(c))
-        tracked_close = int((close & (cur.point_lm >= 0)).sum())
-        untracked_close = int((close & (cur.point_lm < 0)).sum())
-        need_close = tracked_close < c.kf_close_tracked and untracked_close > c.kf_close_untracked
-        th_ref = 0.4 if n_kfs < 2 else c.kf_ref_ratio
-        c1a = since >= c.kf_max_frames
-        c1b = self._mapper.idle
-        c1c = n_inliers < 0.25 * ref_matches or need_close
-        c2 = (n_inliers < th_ref * ref_matches or need_close) and n_inliers > 15
-        if not c2 or not (c1a or c1b or c1c):
-            return False
-        return self._mapper.idle or self._mapper.queued() < 3
+        evidence = KeyframeEvidence(
+            frames_since_keyframe=cur.index - self._last_kf_index,
+            frames_since_relocalisation=cur.index - self._last_reloc_index,
+            n_keyframes=n_kfs,
+            n_inliers=n_inliers,
+            reference_tracked=ref_tracked,
+            tracked_close=int((close & (cur.point_lm >= 0)).sum()),
+            untracked_close=int((close & (cur.point_lm < 0)).sum()),
+            depth_overlap_low=self._depth is not None
+            and n_inliers < c.depth.max_feature_inliers
+            and not self._depth_supported(cur, c.depth.kf_min_overlap),
+            mapper_idle=self._mapper.idle,
+            mapper_queued=self._mapper.queued(),
+        )
+        return need_keyframe(evidence, c)
 
     def _insert_keyframe(self, cur: _Current) -> Keyframe:
-        c = self.config
-        pts = cur.features.points
-        lines = cur.features.lines
-        world_from_cam = invert(cur.cam_from_world)
-        centre = world_from_cam[:3, 3]
         with self.map.lock:
             kf = Keyframe(
                 self.map.new_keyframe_id(),
@@ -426,47 +440,22 @@ class Tracker:
                         table.link(lm, kf.id, int(i))
                     else:
                         lms[i] = -1
-            # New points from depth, closest first.
-            cand = np.flatnonzero((kf.point_lm < 0) & pts.has_depth & (pts.depth_m < c.max_depth_m))
-            cand = cand[np.argsort(pts.depth_m[cand], kind="stable")][: c.new_points_per_keyframe]
-            x = transform_points(world_from_cam, pts.points_in_cam[cand].astype(np.float64))
-            dist = np.linalg.norm(x - centre, axis=1)
-            scale = cur.features.point_scale_factors.astype(np.float64)[pts.octave[cand]]
-            new_points = self.map.points.add(
-                x,
-                pts.descriptors[cand],
+            new_points, new_lines = create_landmarks(
+                self.map.points,
+                self.map.lines,
                 kf.id,
-                cand,
-                dist * scale,
-                (x - centre) / np.maximum(dist, 1e-9)[:, None],
+                cur.features,
+                invert(cur.cam_from_world),
+                kf.point_lm,
+                kf.line_lm,
+                self.config,
             )
-            kf.point_lm[cand] = new_points
-            cur.point_lm[cand] = new_points
-            # New lines from their 3D fit.
-            lcand = np.flatnonzero((kf.line_lm < 0) & lines.valid_3d)
-            ends = lines.endpoints_in_cam[lcand].astype(np.float64)
-            ends_w = np.concatenate(
-                [
-                    transform_points(world_from_cam, ends[:, :3]),
-                    transform_points(world_from_cam, ends[:, 3:]),
-                ],
-                axis=1,
-            )
-            mid = 0.5 * (ends_w[:, :3] + ends_w[:, 3:])
-            ldist = np.linalg.norm(mid - centre, axis=1)
-            lscale = cur.features.line_scale_factors.astype(np.float64)[lines.octave[lcand]]
-            new_lines = self.map.lines.add(
-                ends_w,
-                lines.descriptors[lcand],
-                kf.id,
-                lcand,
-                ldist * lscale,
-                (mid - centre) / np.maximum(ldist, 1e-9)[:, None],
-            )
-            kf.line_lm[lcand] = new_lines
-            cur.line_lm[lcand] = new_lines
+            cur.point_lm[kf.point_lm >= 0] = kf.point_lm[kf.point_lm >= 0]
+            cur.line_lm[kf.line_lm >= 0] = kf.line_lm[kf.line_lm >= 0]
         self._ref_kf = kf
         self._last_kf_index = cur.index
+        if self._depth is not None:
+            self._depth.add(kf.id, cur.depth_m)
         self._mapper.insert(kf, new_points, new_lines)
         return kf
 
@@ -475,8 +464,10 @@ class Tracker:
     def _optimise(self, cur: _Current, start: np.ndarray) -> tuple[int, int]:
         """Pose optimisation over the current associations; drops outliers.
 
-        Returns the point and line landmark inliers (temporary visual-odometry points help the
-        pose but are not counted).
+        Points and lines first; where they track the frame weakly (fewer inliers than
+        ``depth.max_feature_inliers``, or an ill-conditioned problem), the same problem again from
+        ``start`` with the dense depth term. Returns the point and line landmark inliers
+        (temporary visual-odometry points help the pose but are not counted).
         """
         pi = np.flatnonzero(cur.point_lm >= 0)
         li = np.flatnonzero(cur.line_lm >= 0)
@@ -484,7 +475,7 @@ class Tracker:
             pts = self.map.points.geometry[cur.point_lm[pi]].copy()
             lns = self.map.lines.geometry[cur.line_lm[li]].copy()
         rows = np.concatenate([pi, cur.vo_index])
-        pose, result = optimize_pose(
+        problem = (
             self._settings,
             start,
             np.concatenate([pts, cur.vo_in_world]),
@@ -492,6 +483,17 @@ class Tracker:
             lns,
             line_rows(cur.obs, li, lns, start),
         )
+        pose, result = optimize_pose(*problem)
+        n_map = int(result.point_inlier[: len(pi)].sum()) + int(result.line_inlier.sum())
+        weak = (
+            n_map < self.config.depth.max_feature_inliers
+            or result.stats["min_eigenvalue"] < self.config.lost_min_eigenvalue
+        )
+        if weak and self._depth is not None:
+            depth = self._depth_problem(cur, start)
+            if depth is not None:
+                pose, result = optimize_pose(*problem, depth=depth, depth_settings=self._depth_settings)
+        cur.solve_stats = result.stats
         map_inlier, vo_inlier = result.point_inlier[: len(pi)], result.point_inlier[len(pi) :]
         cur.point_lm[pi[~map_inlier]] = -1
         cur.line_lm[li[~result.line_inlier]] = -1
@@ -499,27 +501,44 @@ class Tracker:
         cur.cam_from_world = pose
         return int(map_inlier.sum()), int(result.line_inlier.sum())
 
+    def _depth_problem(self, cur: _Current, cam_from_world: np.ndarray):
+        """The dense term of ``cur`` against the kept keyframes nearest ``cam_from_world``."""
+        if self._depth is None:
+            return None
+        if cur.depth_src is None:  # sampled on first use: frames with plenty of features never need it
+            with self.timer.stage("depth_sources"):
+                cur.depth_src = depth_sources(cur.depth_m, self.camera, self.config.depth)
+        with self.map.lock:
+            poses = {
+                k: self.map.keyframes[k].cam_from_world.copy()
+                for k in self._depth.ids()
+                if not self.map.keyframes[k].bad
+            }
+        ids = self._depth.nearest(cam_from_world, poses, self.config.depth.target_keyframes)
+        return self._depth.problem(cur.depth_src, ids, poses)
+
     def _track_initial(self, cur: _Current) -> str | None:
         """Motion model, else reference keyframe, else relocalisation; sets associations and pose.
 
         Returns which one succeeded (``"motion"``, ``"reference"``, ``"relocalisation"``) or None.
         """
-        if (
-            self._last is not None
-            and self._velocity is not None
-            and cur.index - self._last.index <= MAX_MOTION_GAP
-        ):
+        if self._last is not None and self._motion.usable(self._last.index, cur.index):
             if self._track_motion_model(cur):
                 return "motion"
         if self._last is not None and cur.index - self._last.index <= MAX_MOTION_GAP:
             cur.clear_associations()
             if self._track_reference_keyframe(cur):
                 return "reference"
+        if self._last is not None and self._depth is not None:
+            # The last pose (or its motion-model prediction) aligned to the keyframes' depth.
+            cur.clear_associations()
+            if self._track_motion_model(cur):
+                return "depth"
         cur.clear_associations()
         ok = self._relocalise(cur)
         if ok:
             self._last_reloc_index = cur.index
-            self._velocity = None
+            self._motion.reset()
         logger.debug("frame %d: relocalisation %s", cur.index, "succeeded" if ok else "failed")
         return "relocalisation" if ok else None
 
@@ -569,12 +588,26 @@ class Tracker:
             c.line_radius_px,
             config=c.features.matching,
         )
-        if len(m) + len(lm_matches) < c.min_motion_matches:
+        with_depth = self._depth is not None and len(self._depth) > 0
+        if len(m) + len(lm_matches) < c.min_motion_matches and not with_depth:
             return False
         cur.point_lm[m.index_b] = lms[m.index_a]
         cur.line_lm[lm_matches.index_b] = llms[lm_matches.index_a]
         n_p, n_l = self._optimise(cur, predicted)
-        return n_p + n_l >= c.min_pose_inliers
+        if n_p + n_l >= c.min_pose_inliers and len(m) + len(lm_matches) >= c.min_motion_matches:
+            return True
+        # Few features: the motion model's pose aligned to the keyframes' depth (with the lines
+        # and points it matched) is kept when the combined problem is well determined.
+        accepted = (
+            with_depth
+            and cur.solve_stats.get("min_eigenvalue", 0.0) >= c.lost_min_eigenvalue
+            and self._depth_supported(cur)
+        )
+        if accepted:
+            logger.debug(
+                "frame %d: tracked by depth alignment (%d point, %d line inliers)", cur.index, n_p, n_l
+            )
+        return accepted
 
     def _search_points(
         self,
@@ -646,53 +679,35 @@ class Tracker:
         return n_p + n_l >= c.min_pose_inliers
 
     def _relocalise(self, cur: _Current) -> bool:
-        """Brute-force descriptor matching against keyframes, EPnP-RANSAC, pose optimisation."""
+        """Points: EPnP against candidate keyframes, then pose optimisation; where that fails,
+        depth: the combined alignment started at each keyframe nearest the last tracked pose."""
         c = self.config
-        kfs = sorted(self.map.live_keyframes(), key=lambda k: -k.id)
-        if not kfs:
-            return False
-        n = min(c.relocalisation_candidates, len(kfs))
-        start = self._reloc_cursor % len(kfs)
-        self._reloc_cursor += n
-        pf = cur.features.points
-        for kf in (kfs + kfs)[start : start + n]:
-            with self.map.lock:
-                sel = np.flatnonzero(kf.point_lm >= 0)
-                sel = sel[self.map.points.alive[kf.point_lm[sel]]]
-                lms = kf.point_lm[sel].copy()
-                geometry = self.map.points.geometry[lms].copy()
-            kp = kf.features.points
-            m = match_points(
-                kp.descriptors[sel],
-                pf.descriptors,
-                angle_a_deg=kp.angle_deg[sel],
-                angle_b_deg=pf.angle_deg,
-                config=c.features.matching,
-            )
-            if len(m) < c.min_reference_matches:
+        for kf in self._relocaliser.candidates():
+            found = self._relocaliser.pnp(kf, cur.features.points)
+            if found is None:
                 continue
-            ok, rvec, tvec, inliers = cv2.solvePnPRansac(
-                geometry[m.index_a],
-                pf.keypoints_px[m.index_b].astype(np.float64),
-                self.camera.K,
-                None,
-                iterationsCount=200,
-                reprojectionError=5.0,
-                confidence=0.99,
-                flags=cv2.SOLVEPNP_EPNP,
-            )
-            if not ok or inliers is None or len(inliers) < c.min_pose_inliers:
-                continue
-            inliers = inliers.reshape(-1)
-            start_pose = np.eye(4)
-            start_pose[:3, :3] = cv2.Rodrigues(rvec)[0]
-            start_pose[:3, 3] = tvec.reshape(3)
-            cur.point_lm[:] = -1
-            cur.point_lm[m.index_b[inliers]] = lms[m.index_a[inliers]]
-            n_p, _ = self._optimise(cur, start_pose)
+            cur.clear_associations()
+            cur.point_lm[found.keypoint_index] = found.landmark_id
+            n_p, _ = self._optimise(cur, found.cam_from_world)
             if n_p >= c.min_reference_matches:
                 self._ref_kf = kf
-                logger.info("frame %d relocalised against keyframe %d (%d inliers)", cur.index, kf.id, n_p)
+                return True
+        return self._relocalise_depth(cur)
+
+    def _relocalise_depth(self, cur: _Current) -> bool:
+        if self._depth is None or self._last is None:
+            return False
+        with self.map.lock:
+            poses = {k: self.map.keyframes[k].cam_from_world.copy() for k in self._depth.ids()}
+            poses = {k: p for k, p in poses.items() if not self.map.keyframes[k].bad}
+        for kf_id in self._depth.nearest(
+            self._last.cam_from_world, poses, self.config.depth.target_keyframes
+        ):
+            cur.clear_associations()
+            self._optimise(cur, poses[kf_id])
+            well_posed = cur.solve_stats.get("min_eigenvalue", 0.0) >= self.config.lost_min_eigenvalue
+            if well_posed and self._depth_supported(cur, RELOCALISATION_DEPTH_FRACTION):
+                self._ref_kf = self.map.keyframes[kf_id]
                 return True
         return False
 

@@ -44,12 +44,18 @@ class DepthNoiseConfig:
 class SynthConfig:
     """What to synthesise and how; the resolved config is saved as ``scene/config.yaml``."""
 
-    preset: str = doc_field("room", "scene preset: room, textureless, partial, loop, multiroom")
+    preset: str = doc_field(
+        "room",
+        "scene preset: room, textureless, partial, loop, multiroom, bare, bare_fast (harder textureless)",
+    )
     seed: int = doc_field(0, "seed of every random choice (layout, textures, path, noise)")
     frames: int | None = doc_field(None, "number of trajectory frames; None = the preset's default")
     width: int = doc_field(640, "image width in pixels")
     height: int = doc_field(480, "image height in pixels")
     focal_px_at_640: float = doc_field(525.0, "focal length for a 640 px wide image; scales with width")
+    first_frames: int | None = doc_field(
+        None, "write only the first N frames of the planned trajectory (same path and speed); None = all"
+    )
     fps: float = doc_field(30.0, "frame rate that sets the timestamps (s = index / fps)")
     noise: bool = doc_field(True, "apply the Kinect-like depth noise to the trajectory frames")
     depth_noise: DepthNoiseConfig = field(
@@ -73,6 +79,12 @@ class SynthConfig:
             name,
             "width/height",
             f"must be 16..{MAX_SIDE_PX} pixels, got {self.width}x{self.height}",
+        )
+        check(
+            self.first_frames is None or self.first_frames >= 2,
+            name,
+            "first_frames",
+            "must be >= 2 (or None)",
         )
         check(self.focal_px_at_640 > 0, name, "focal_px_at_640", "must be > 0")
         check(self.fps > 0, name, "fps", "must be > 0")
