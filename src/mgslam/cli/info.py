@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mgslam.cli.bag_options import add_bag_arguments, bag_options
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -14,11 +16,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "and prints the frame count, resolution, intrinsics, distortion, depth scale and range, duration, "
         "and whether ground truth and semantics exist.",
     )
-    parser.add_argument("path", type=Path, metavar="PATH", help="sequence folder")
+    parser.add_argument("path", type=Path, metavar="PATH", help="sequence folder or ROS bag")
     parser.add_argument(
         "--depth-scale", type=float, metavar="S", help="depth units per metre, overriding the format's value"
     )
     parser.add_argument("--sample", type=int, default=8, metavar="N", help="frames read for the depth range")
+    add_bag_arguments(parser)
     parser.set_defaults(handler=run)
 
 
@@ -26,6 +29,6 @@ def run(args: argparse.Namespace) -> int:
     from mgslam.datasets import open_sequence
     from mgslam.datasets.summary import summarize
 
-    sequence = open_sequence(args.path, depth_scale=args.depth_scale)
+    sequence = open_sequence(args.path, depth_scale=args.depth_scale, bag=bag_options(args))
     print(summarize(sequence, sample_frames=max(1, args.sample)).format())
     return 0

@@ -7,6 +7,7 @@ import dataclasses
 import logging
 from pathlib import Path
 
+from mgslam.cli.bag_options import add_bag_arguments, bag_options, topics_line
 from mgslam.config import load_yaml
 from mgslam.config.slam import SLAM_PRESETS, SlamConfig, slam_preset
 
@@ -27,7 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``mgslam run`` and ``mgslam demo``."""
     parser.add_argument(
-        "data", type=Path, help="sequence folder (TUM, Replica, ScanNet, ICL-NUIM, mgslam layout)"
+        "data", type=Path, help="sequence folder (TUM, Replica, ScanNet, ICL-NUIM, mgslam layout) or ROS bag"
     )
     parser.add_argument("--out", type=Path, help="output folder (default: runs/<data folder name>)")
     parser.add_argument("--config", type=Path, help="a config.yaml (e.g. a previous run's) to start from")
@@ -42,6 +43,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
     parser.add_argument("--no-eval", action="store_true", help="skip evaluation and report.html")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_bag_arguments(parser)
 
 
 def resolve_config(args: argparse.Namespace) -> SlamConfig:
@@ -65,7 +67,9 @@ def run(args: argparse.Namespace) -> int:
     from mgslam.pipeline.system import SlamSystem
 
     config = resolve_config(args)
-    sequence = open_sequence(args.data, depth_scale=args.depth_scale)
+    sequence = open_sequence(args.data, depth_scale=args.depth_scale, bag=bag_options(args))
+    if topics_line(sequence):
+        print(topics_line(sequence))
     run_dir = RunDirectory(args.out or Path("runs") / sequence.name)
     with _RunLog(run_dir.log):
         logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))

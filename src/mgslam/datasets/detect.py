@@ -9,6 +9,7 @@ from mgslam.datasets.common_layout import CALIBRATION_FILES, open_common
 from mgslam.datasets.file_sequence import FileSequence, require_folder
 from mgslam.datasets.icl_nuim import open_icl_nuim
 from mgslam.datasets.replica import open_replica
+from mgslam.datasets.rosbag import BagOptions, BagSequence, is_bag, open_bag
 from mgslam.datasets.scannet import open_scannet
 from mgslam.datasets.tum import open_tum
 from mgslam.errors import DatasetError
@@ -53,7 +54,10 @@ def detect_format(path: str | Path) -> str:
         if _matches(name, path):
             return name
     looked_for = "; ".join(description for _, description in FORMATS.values())
-    raise DatasetError(f"{path}: unknown dataset layout; looked for {looked_for}")
+    raise DatasetError(
+        f"{path}: unknown dataset layout; looked for {looked_for}; "
+        "or a ROS bag (.bag, metadata.yaml + .db3/.mcap)"
+    )
 
 
 def open_sequence(
@@ -63,7 +67,8 @@ def open_sequence(
     camera: Camera | None = None,
     undistort: bool = True,
     format: str | None = None,
-) -> FileSequence:
+    bag: BagOptions | None = None,
+) -> FileSequence | BagSequence:
     """Opens the RGB-D sequence in ``path``, detecting its layout.
 
     Args:
@@ -73,10 +78,14 @@ def open_sequence(
         undistort: undistort frames (colour bilinear, depth and labels nearest) when the camera has
             distortion coefficients; the sequence's ``camera`` is then the undistorted pinhole.
         format: a key of :data:`FORMATS` to skip detection.
+        bag: topic choices and ground truth for a ROS bag (a ``.bag`` file or a ROS 2 bag folder,
+            opened by :func:`~mgslam.datasets.rosbag.open_bag`).
 
     Raises:
         DatasetError: the folder is missing, of unknown layout, or fails the loader's checks.
     """
+    if format is None and is_bag(path):
+        return open_bag(path, depth_scale=depth_scale, camera=camera, undistort=undistort, options=bag)
     if format is None:
         format = detect_format(path)
     elif format not in FORMATS:

@@ -8,6 +8,7 @@ import numpy as np
 
 from mgslam.datasets.common_layout import CommonLayoutSequence
 from mgslam.datasets.file_sequence import FileSequence
+from mgslam.datasets.rosbag import BagSequence
 
 #: Depth percentiles reported, in percent.
 DEPTH_PERCENTILES = (1.0, 50.0, 99.0)
@@ -67,7 +68,15 @@ def _distortion(sequence: FileSequence) -> str:
     return f"{listed} ({'undistorted on loading' if sequence.undistorting else 'kept: undistort is off'})"
 
 
-def summarize(sequence: FileSequence, sample_frames: int = 8) -> SequenceSummary:
+def _bag_rows(sequence: BagSequence) -> list[tuple[str, str]]:
+    rows = [("topics in use", sequence.topics_in_use())]
+    for topic, msgtype, count, rate_hz in sequence.topic_table():
+        rate = f", {rate_hz:.1f} Hz" if rate_hz is not None else ""
+        rows.append(("topic", f"{topic}  {msgtype}  {count} message{'' if count == 1 else 's'}{rate}"))
+    return rows
+
+
+def summarize(sequence: FileSequence | BagSequence, sample_frames: int = 8) -> SequenceSummary:
     """Summary of ``sequence``; reads ``sample_frames`` frames spread over it for the depth range."""
     cam = sequence.camera
     rows = [
@@ -86,6 +95,8 @@ def summarize(sequence: FileSequence, sample_frames: int = 8) -> SequenceSummary
         ("ground truth", _ground_truth(sequence)),
         ("semantics", "yes" if sequence.has_semantics else "no"),
     ]
+    if isinstance(sequence, BagSequence):
+        rows.extend(_bag_rows(sequence))
     if isinstance(sequence, CommonLayoutSequence):
         heldout = sequence.heldout_path
         rows.append(
