@@ -143,6 +143,7 @@ class BagSequence(Sequence):
             info = self._first(info_topic)
             camera = bm.camera_from_info(info, f"{path} {info_topic}", rectified="rect" in rgb_topic)
             self.camera_source = f"CameraInfo on {info_topic}"
+            self._check_depth_registered(depth_topic, info_topic, camera)
         else:
             self.camera_source = "the camera override"
         self._undistorter = Undistorter(camera) if undistort and camera.distortion is not None else None
@@ -289,17 +290,33 @@ class BagSequence(Sequence):
             return requested
         if not infos:
             raise DatasetError(
-                f"{self._where}: the bag has no sensor_msgs/CameraInfo topic; give the intrinsics another way"
+                f"{self._where}: the bag has no sensor_msgs/CameraInfo topic to take the intrinsics from"
             )
-        shared = {t: _shared_prefix(t, rgb_topic) for t in infos}
-        best = max(shared.values())
-        closest = sorted(t for t, n in shared.items() if n == best)
+        closest = _closest_topics(rgb_topic, infos)
         if len(closest) > 1:
             raise DatasetError(
                 f"{self._where}: several CameraInfo topics fit the colour topic {rgb_topic}: "
                 f"{', '.join(closest)}; choose one with --camera-info-topic"
             )
         return closest[0]
+
+    def _check_depth_registered(self, depth_topic: str, colour_info_topic: str, camera: Camera) -> None:
+        """Refuses depth whose own CameraInfo (the one nearest its topic) is not the colour camera's."""
+        infos = [t for t, i in self._reader.topics.items() if i.msgtype == bm.CAMERA_INFO and i.msgcount]
+        closest = _closest_topics(depth_topic, infos)
+        if len(closest) != 1 or closest[0] == colour_info_topic:
+            return
+        depth_camera = bm.camera_from_info(self._first(closest[0]), f"{self._where} {closest[0]}")
+        own = np.array([depth_camera.fx, depth_camera.fy, depth_camera.cx, depth_camera.cy])
+        colour = np.array([camera.fx, camera.fy, camera.cx, camera.cy])
+        same_size = (depth_camera.width, depth_camera.height) == (camera.width, camera.height)
+        if not (same_size and np.allclose(own, colour, rtol=1e-4, atol=1e-3)):
+            raise DatasetError(
+                f"{self._where}: depth on {depth_topic} is not registered to colour ({closest[0]} gives "
+                f"fx {depth_camera.fx:g} cx {depth_camera.cx:g} {depth_camera.width}x{depth_camera.height}, "
+                f"the colour camera fx {camera.fx:g} cx {camera.cx:g} {camera.width}x{camera.height}); "
+                "record depth aligned to colour (RealSense: align to colour; ROS: aligned_depth_to_color)"
+            )
 
     def _realsense_depth_scale(self, depth_topic: str) -> float | None:
         """Units per metre from the RealSense depth sensor's Depth_Units option, when recorded."""
@@ -381,6 +398,13 @@ class BagSequence(Sequence):
 def _stamp_or_bag_time(msg: object, bag_time_ns: int) -> float:
     stamp = bm.stamp_s(msg) if hasattr(msg, "header") else 0.0
     return stamp if stamp > 0 else bag_time_ns * 1e-9
+
+
+def _closest_topics(topic: str, candidates: list[str]) -> list[str]:
+    """The candidates sharing the most leading path components with ``topic``, sorted."""
+    shared = {t: _shared_prefix(t, topic) for t in candidates}
+    best = max(shared.values())
+    return sorted(t for t, n in shared.items() if n == best)
 
 
 def _shared_prefix(a: str, b: str) -> int:

@@ -239,6 +239,21 @@ def test_realsense_bag_topics_and_depth_units(tmp_path, rng):
     np.testing.assert_array_equal(seq[1].rgb, rgbs[1])
 
 
+def test_depth_not_registered_to_colour_is_refused(tmp_path, rng):
+    """Raw RealSense depth has its own intrinsics: using it with the colour camera would be wrong."""
+    bag = BagBuilder(tmp_path / "raw.bag", ros2=False)
+    colour, depth = "/device_0/sensor_1/Color_0", "/device_0/sensor_0/Depth_0"
+    bag.camera_info(f"{colour}/info/camera_info", 0.0, CAMERA)
+    depth_camera = Camera(28.0, 28.0, 15.9, 11.2, CAMERA.width, CAMERA.height)
+    bag.camera_info(f"{depth}/info/camera_info", 0.0, depth_camera)
+    bag.image(f"{colour}/image/data", 1.0, random_rgb(rng), "rgb8")
+    bag.image(f"{depth}/image/data", 1.0, np.full((CAMERA.height, CAMERA.width), 1500, np.uint16), "16UC1")
+    with pytest.raises(
+        DatasetError, match=rf"raw.bag: depth on {depth}/image/data is not registered to colour"
+    ):
+        open_sequence(bag.write())
+
+
 def test_bad_bags_name_the_file(tmp_path, rng):
     bag = BagBuilder(tmp_path / "noimage", True)
     bag.camera_info("/cam/camera_info", 0.0, CAMERA)
