@@ -63,10 +63,18 @@ class BagBuilder:
         )
         self.add(topic, msg, stamp_s)
 
-    def camera_info(self, topic: str, stamp_s: float, camera: Camera, model: str = "plumb_bob") -> None:
+    def camera_info(
+        self,
+        topic: str,
+        stamp_s: float,
+        camera: Camera,
+        model: str = "plumb_bob",
+        projection: Camera | None = None,
+    ) -> None:
+        """CameraInfo of ``camera``; P holds ``projection`` (the rectified camera) when given, else K."""
         d = np.array(camera.distortion or (0.0,) * 5, dtype=np.float64)
         k = camera.K.reshape(-1)
-        p = np.hstack([camera.K, np.zeros((3, 1))]).reshape(-1)
+        p = np.hstack([(projection or camera).K, np.zeros((3, 1))]).reshape(-1)
         fields = dict(
             header=self._header(stamp_s),
             height=camera.height,
@@ -82,13 +90,36 @@ class BagBuilder:
         fields.update(zip(names, (d, k, np.eye(3).reshape(-1), p), strict=True))
         self.add(topic, self.types["sensor_msgs/msg/CameraInfo"](**fields), stamp_s)
 
-    def pose(self, topic: str, stamp_s: float, world_from_cam: np.ndarray) -> None:
+    def _pose(self, world_from_cam: np.ndarray):
         t = self.types
         x, y, z, w = Rotation.from_matrix(world_from_cam[:3, :3]).as_quat()
-        pose = t["geometry_msgs/msg/Pose"](
+        return t["geometry_msgs/msg/Pose"](
             position=t["geometry_msgs/msg/Point"](*world_from_cam[:3, 3]),
             orientation=t["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w),
         )
+
+    def odometry(self, topic: str, stamp_s: float, world_from_cam: np.ndarray) -> None:
+        t = self.types
+        covariance = np.zeros(36)
+        msg = t["nav_msgs/msg/Odometry"](
+            header=self._header(stamp_s, "world"),
+            child_frame_id="camera",
+            pose=t["geometry_msgs/msg/PoseWithCovariance"](
+                pose=self._pose(world_from_cam), covariance=covariance
+            ),
+            twist=t["geometry_msgs/msg/TwistWithCovariance"](
+                twist=t["geometry_msgs/msg/Twist"](
+                    linear=t["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                    angular=t["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                ),
+                covariance=covariance,
+            ),
+        )
+        self.add(topic, msg, stamp_s)
+
+    def pose(self, topic: str, stamp_s: float, world_from_cam: np.ndarray) -> None:
+        t = self.types
+        pose = self._pose(world_from_cam)
         self.add(
             topic,
             t["geometry_msgs/msg/PoseStamped"](header=self._header(stamp_s, "world"), pose=pose),

@@ -221,6 +221,34 @@ def test_ground_truth_from_a_tum_file(tmp_path, rng):
     assert seq.frames_with_ground_truth() == N
 
 
+def test_ground_truth_from_an_odometry_topic(tmp_path, rng):
+    path, world_from_cam, rgbs, depths = _write_basic(tmp_path, rng, pose=False)
+    bag = BagBuilder(tmp_path / "odom", True)
+    bag.camera_info("/cam/camera_info", STAMPS[0], CAMERA)
+    for t, pose_i, rgb, d in zip(STAMPS, world_from_cam, rgbs, depths, strict=True):
+        bag.image("/cam/image", t, rgb, "rgb8")
+        bag.image("/cam/depth", t, d, "32FC1")
+        bag.odometry("/odom", t, pose_i)
+        bag.odometry("/odom_filtered", t, pose_i)
+    path = bag.write()
+    assert open_sequence(path).ground_truth() is None  # two pose topics: none unless one is chosen
+    seq = open_sequence(path, bag=BagOptions(pose_topic="/odom"))
+    np.testing.assert_allclose(seq[2].world_from_cam, world_from_cam[2], atol=1e-9)
+    with pytest.raises(DatasetError, match="--pose-topic /cam/image is not a PoseStamped/Odometry topic"):
+        open_sequence(path, bag=BagOptions(pose_topic="/cam/image"))
+
+
+def test_rectified_topic_uses_the_projection_matrix(tmp_path, rng):
+    raw = Camera(30.0, 30.0, 15.5, 11.5, CAMERA.width, CAMERA.height, (0.1, -0.05, 0.0, 0.0, 0.0))
+    rectified = Camera(28.0, 28.5, 15.0, 11.0, CAMERA.width, CAMERA.height)
+    bag = BagBuilder(tmp_path / "rect", True)
+    bag.camera_info("/cam/camera_info", 0.0, raw, projection=rectified)
+    bag.image("/cam/image_rect_color", 1.0, random_rgb(rng), "rgb8")
+    bag.image("/cam/depth", 1.0, np.full((CAMERA.height, CAMERA.width), 1500, np.uint16), "16UC1")
+    seq = open_sequence(bag.write())
+    assert seq.camera == rectified and not seq.undistorting
+
+
 def test_realsense_bag_topics_and_depth_units(tmp_path, rng):
     """A RealSense recording is a ROS 1 bag with /device_0/... topics and a Depth_Units option."""
     _, rgbs, depths = _scene(rng)
