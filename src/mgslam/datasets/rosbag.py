@@ -77,30 +77,14 @@ class BagSequence(Sequence):
     def __init__(
         self,
         path: Path,
+        reader: object,
         options: BagOptions,
         depth_scale: float | None,
         camera: Camera | None,
         undistort: bool,
     ) -> None:
-        self._reader = _open_reader(path)
-        try:
-            self._setup(Path(path), options, depth_scale, camera, undistort)
-        except DatasetError:
-            self.close()
-            raise
-        except _bag_errors() as exc:  # a bag that opens but whose records are damaged
-            self.close()
-            raise DatasetError(f"{path}: cannot read the bag ({type(exc).__name__}: {exc})") from exc
-
-    def _setup(
-        self,
-        path: Path,
-        options: BagOptions,
-        depth_scale: float | None,
-        camera: Camera | None,
-        undistort: bool,
-    ) -> None:
-        reader = self._reader
+        """Reads the topics of the open ``reader`` (a rosbags ``AnyReader``); see :func:`open_bag`."""
+        self._reader = reader
         self._where = str(path)
         self.format_name = (
             "realsense"
@@ -148,7 +132,7 @@ class BagSequence(Sequence):
             self.camera_source = "the camera override"
         self._undistorter = Undistorter(camera) if undistort and camera.distortion is not None else None
         super().__init__(
-            path,
+            Path(path),
             self._undistorter.camera if self._undistorter else camera,
             resolve_depth_scale(depth_scale, default_scale),
         )
@@ -196,14 +180,11 @@ class BagSequence(Sequence):
         return self._timestamps.copy()
 
     def ground_truth(self) -> tuple[np.ndarray, np.ndarray] | None:
-        if self._ground_truth is None:
-            return None
-        stamps, poses = self._ground_truth
-        return stamps.copy(), poses.copy()
+        return None if self._ground_truth is None else tuple(a.copy() for a in self._ground_truth)
 
     def frames_with_ground_truth(self) -> int:
         """How many frames carry a ground-truth pose."""
-        return 0 if self._frame_poses is None else sum(p is not None for p in self._frame_poses)
+        return sum(p is not None for p in self._frame_poses or ())
 
     def _load(self, index: int) -> Frame:
         rgb_msg, depth_msg = self._pairs[index]
@@ -515,4 +496,12 @@ def open_bag(
     path = Path(path)
     if not path.exists():
         raise DatasetError(f"{path}: bag not found")
-    return BagSequence(path, options or BagOptions(), depth_scale, camera, undistort)
+    reader = _open_reader(path)
+    try:
+        return BagSequence(path, reader, options or BagOptions(), depth_scale, camera, undistort)
+    except DatasetError:
+        reader.close()
+        raise
+    except _bag_errors() as exc:  # a bag that opens but whose records are damaged
+        reader.close()
+        raise DatasetError(f"{path}: cannot read the bag ({type(exc).__name__}: {exc})") from exc
