@@ -7,6 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from rosbags.rosbag1 import Writer as Writer1
+from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_typestore
 from scipy.spatial.transform import Rotation
@@ -19,11 +20,12 @@ class BagBuilder:
 
     Args:
         path: the ``.bag`` file (ROS 1) or the bag folder to create (ROS 2).
-        ros2: write ROS 2 (sqlite3) instead of ROS 1.
+        ros2: write ROS 2 instead of ROS 1.
+        mcap: ROS 2 storage is MCAP instead of sqlite3.
     """
 
-    def __init__(self, path: Path, ros2: bool) -> None:
-        self.path, self.ros2 = Path(path), ros2
+    def __init__(self, path: Path, ros2: bool, mcap: bool = False) -> None:
+        self.path, self.ros2, self.mcap = Path(path), ros2, mcap
         self.store = get_typestore(Stores.ROS2_HUMBLE if ros2 else Stores.ROS1_NOETIC)
         self.types = self.store.types
         self.messages: list[tuple[str, str, int, object]] = []  # topic, msgtype, bag time ns, msg
@@ -130,7 +132,8 @@ class BagBuilder:
         self.add(topic, self.types["std_msgs/msg/Float32"](data=value), stamp_s)
 
     def write(self) -> Path:
-        writer = Writer2(self.path, version=9) if self.ros2 else Writer1(self.path)
+        storage = StoragePlugin.MCAP if self.mcap else StoragePlugin.SQLITE3
+        writer = Writer2(self.path, version=9, storage_plugin=storage) if self.ros2 else Writer1(self.path)
         serialize = self.store.serialize_cdr if self.ros2 else self.store.serialize_ros1
         with writer:
             connections = {}

@@ -34,6 +34,7 @@ def _write_basic(
     rng,
     *,
     ros2=True,
+    mcap=False,
     depth="16UC1",
     colour="rgb8",
     camera=CAMERA,
@@ -42,7 +43,7 @@ def _write_basic(
     prefix="/camera",
 ):
     world_from_cam, rgbs, depths = _scene(rng)
-    bag = BagBuilder(_bag_path(tmp_path, ros2), ros2)
+    bag = BagBuilder(_bag_path(tmp_path, ros2), ros2, mcap)
     bag.camera_info(f"{prefix}/color/camera_info", STAMPS[0], camera)
     for t, pose_i, rgb, d in zip(STAMPS, world_from_cam, rgbs, depths, strict=True):
         if colour == "bgr8":
@@ -66,9 +67,10 @@ def _write_basic(
     return bag.write(), world_from_cam, rgbs, depths
 
 
-@pytest.mark.parametrize("ros2", [False, True])
-def test_bag_frames_intrinsics_depth_and_ground_truth(tmp_path, rng, ros2):
-    path, world_from_cam, rgbs, depths = _write_basic(tmp_path, rng, ros2=ros2)
+@pytest.mark.parametrize(("ros2", "mcap"), [(False, False), (True, False), (True, True)])
+def test_bag_frames_intrinsics_depth_and_ground_truth(tmp_path, rng, ros2, mcap):
+    path, world_from_cam, rgbs, depths = _write_basic(tmp_path, rng, ros2=ros2, mcap=mcap)
+    assert any(p.suffix == (".mcap" if mcap else ".db3") for p in path.iterdir()) if ros2 else path.is_file()
     assert is_bag(path)
     seq = open_sequence(path)
     assert seq.format_name == ("rosbag2" if ros2 else "rosbag1")
