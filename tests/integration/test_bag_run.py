@@ -11,7 +11,7 @@ from mgslam.datasets import open_sequence
 
 
 def _ate_m(run) -> float:
-    return json.loads((run / "metrics.json").read_text())["trajectory"]["ate_m"]["rmse"]
+    return json.loads((run / "metrics.json").read_text())["evaluation"]["trajectory"]["ate_m"]["rmse"]
 
 
 def test_ros2_bag_of_the_room_tracks_like_its_folder(small_room, tmp_path, capsys):
