@@ -11,6 +11,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+from mgslam.cli.bag_options import add_bag_arguments, bag_options, topics_line
 from mgslam.cli.options import check_at_least, check_seed
 from mgslam.config.slam import SLAM_PRESETS, SlamConfig, load_config, slam_preset
 from mgslam.errors import ConfigError
@@ -32,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``mgslam run`` and ``mgslam demo``."""
     parser.add_argument(
-        "data", type=Path, help="sequence folder (TUM, Replica, ScanNet, ICL-NUIM, mgslam layout)"
+        "data", type=Path, help="sequence folder (TUM, Replica, ScanNet, ICL-NUIM, mgslam layout) or ROS bag"
     )
     parser.add_argument("--out", type=Path, help="output folder (default: runs/<data folder name>)")
     add_config_arguments(parser)
@@ -48,6 +49,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-eval", action="store_true", help="skip evaluation and report.html")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_strict_argument(parser)
+    add_bag_arguments(parser)
 
 
 def add_strict_argument(parser: argparse.ArgumentParser) -> None:
@@ -107,8 +109,10 @@ def run(args: argparse.Namespace) -> int:
     config = resolve_config(args)
     sequence = open_sequence(
         args.data, depth_scale=config.dataset.depth_scale, undistort=config.dataset.undistort,
-        strict=args.strict,
+        strict=args.strict, bag=bag_options(args),
     )
+    if topics_line(sequence):
+        print(topics_line(sequence))
     run_dir = RunDirectory(check_output_folder(args.out or Path("runs") / sequence.name))
     with RunLock(run_dir.lock):
         prepare_run_folder(run_dir, resume=args.resume, overwrite=args.overwrite)
