@@ -20,6 +20,7 @@ from mgslam.errors import MgslamError
 COMMAND_MODULES = (
     "mgslam.cli.run",
     "mgslam.cli.build_info",
+    "mgslam.cli.mesh",
     "mgslam.cli.eval",
     "mgslam.cli.info",
     "mgslam.cli.synth",

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from mgslam.config.base import check, doc_field
 from mgslam.config.mapping import MAPPING_PRESETS, MappingConfig
+from mgslam.config.mesh import MeshConfig
 from mgslam.config.tracking import TrackingConfig, tracking_preset
 from mgslam.errors import ConfigError
 
@@ -40,6 +41,7 @@ class SlamConfig:
     mapping: MappingConfig = field(
         default_factory=lambda: MAPPING_PRESETS["cpu"], metadata={"doc": "the Gaussian mapping backend"}
     )
+    mesh: MeshConfig = field(default_factory=MeshConfig, metadata={"doc": "the mesh stage (mesh.ply)"})
 
     def __post_init__(self) -> None:
         check(self.mode in MODES, _OWNER, "mode", f"must be one of {', '.join(MODES)}, got {self.mode!r}")

@@ -32,6 +32,7 @@ class RunDirectory:
     tracking_states = property(lambda self: self.root / "tracking_states.txt")
     keyframes = property(lambda self: self.root / "keyframes.txt")
     map_ply = property(lambda self: self.root / "map.ply")
+    mesh_ply = property(lambda self: self.root / "mesh.ply")
     metrics = property(lambda self: self.root / "metrics.json")
     report = property(lambda self: self.root / "report.html")
     log = property(lambda self: self.root / "log.txt")

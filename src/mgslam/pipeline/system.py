@@ -24,6 +24,7 @@ from mgslam.mapping import Mapper
 from mgslam.pipeline.checkpoint import Checkpoint
 from mgslam.pipeline.mapping_frames import MappingFrames
 from mgslam.pipeline.mapping_worker import MappingWorker
+from mgslam.pipeline.mesh_stage import run_mesh_stage
 from mgslam.pipeline.messages import NewKeyframe, PosesUpdated
 from mgslam.pipeline.progress import RunProgress
 from mgslam.tracking import STATE_LOST, Tracker, TrackResult
@@ -128,7 +129,9 @@ class SlamSystem:
         finally:
             progress.close()
             self.tracker.close()
-        return self._write_outputs(worker, refine_stats, time.perf_counter() - start, skip, final=True)
+        summary = self._write_outputs(worker, refine_stats, time.perf_counter() - start, skip, final=True)
+        run_mesh_stage(self.run_dir, self.sequence.camera, self.config)
+        return summary
 
     def _restore(self, resume: bool) -> int:
         if not resume:

@@ -1,0 +1,101 @@
+"""Configuration of the mesh stage (paper §III-D): SuGaR-style refinement, Poisson, TSDF baseline.
+
+The paper gives the method (flat Gaussians with opacity 1, the SDF and Manhattan floor-normal
+regularisers, Poisson reconstruction) but no weights or step counts; the defaults here are sized
+for a 2-core CPU and were chosen with ``benchmarks/mesh.py`` (see the field docs).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mgslam.config.base import check, doc_field
+
+_OWNER = "MeshConfig"
+MESH_METHODS = ("sugar", "tsdf")
+
+
+@dataclass(frozen=True)
+class MeshConfig:
+    """Every knob of :mod:`mgslam.mesh`; lengths in metres."""
+
+    enabled: bool = doc_field(True, "mgslam run builds mesh.ply after mapping (and structure completion)")
+    method: str = doc_field("sugar", "sugar: flat Gaussians + Poisson (paper); tsdf: TSDF of rendered depth")
+    write_baseline: bool = doc_field(
+        True, "a sugar run also writes the TSDF baseline as mesh_tsdf.ply (for the evaluation)"
+    )
+    resolution_scale: float = doc_field(
+        0.25, "views are rendered at this fraction of the camera's image size (refinement and TSDF)"
+    )
+    max_views: int = doc_field(60, "at most this many keyframes, evenly spread, are rendered (0 = all)")
+    max_depth_m: float = doc_field(6.0, "rendered depth beyond this is ignored (TSDF and surface points)")
+    # --- flat Gaussians (SuGaR) ---------------------------------------------------------------------
+    prune_opacity: float = doc_field(
+        0.5, "Gaussians below this opacity are removed before the map is made opaque (SuGaR's 0.5)"
+    )
+    opaque_opacity: float = doc_field(0.995, "paper alpha = 1: every Gaussian's fixed opacity, in (0, 1)")
+    flat_scale_m: float = doc_field(
+        1e-3, "paper s -> 0: the smallest scale of every Gaussian is set to this and not optimised"
+    )
+    # --- refinement ---------------------------------------------------------------------------------
+    refine_iters: int = doc_field(150, "Adam steps of the regularised refinement (one view each)")
+    lambda_color: float = doc_field(1.0, "weight of the colour L1 against the map's own renders")
+    lambda_depth: float = doc_field(1.0, "weight of the depth L1 (metres) against the map's own renders")
+    lambda_sdf: float = doc_field(0.5, "weight of L_sdf (metres), samples drawn from the Gaussians")
+    lambda_normal: float = doc_field(0.1, "weight of the paper's L_normal on floor pixels")
+    sdf_samples: int = doc_field(20000, "points drawn from the visible Gaussians per step for L_sdf")
+    lr_position_m: float = doc_field(2e-4, "Adam learning rate of the means (metres per step)")
+    lr_scale: float = doc_field(1e-3, "learning rate of the in-plane log-scales (paper l_scale)")
+    lr_rotation: float = doc_field(1e-3, "learning rate of the quaternions (paper l_rotat)")
+    lr_color: float = doc_field(2.5e-3, "learning rate of the colours (paper l_feat)")
+    floor_band_m: float = doc_field(
+        0.05, "without floor labels, a pixel is floor when its surface lies this close to the floor plane"
+    )
+    # --- extraction ---------------------------------------------------------------------------------
+    surface_points: int = doc_field(300_000, "points sampled on the flat Gaussians' level set for Poisson")
+    poisson_depth: int = doc_field(9, "octree depth of screened Poisson reconstruction")
+    density_trim_quantile: float = doc_field(
+        0.03, "Poisson vertices whose density is below this quantile are removed (unsupported surface)"
+    )
+    support_radius_m: float = doc_field(
+        0.05, "Poisson vertices farther than this from every surface point are removed"
+    )
+    boundary_margin_m: float = doc_field(
+        0.1, "vertices farther than this outside the structure boundary are removed"
+    )
+    # --- TSDF baseline ------------------------------------------------------------------------------
+    tsdf_voxel_m: float = doc_field(0.02, "voxel size of the TSDF baseline")
+    tsdf_trunc_voxels: float = doc_field(4.0, "truncation distance of the TSDF in voxels")
+
+    def __post_init__(self) -> None:
+        def need(cond: bool, name: str, message: str) -> None:
+            check(cond, _OWNER, name, f"{message}, got {getattr(self, name)!r}")
+
+        need(self.method in MESH_METHODS, "method", f"must be one of {', '.join(MESH_METHODS)}")
+        need(0 < self.resolution_scale <= 1, "resolution_scale", "must be in (0, 1]")
+        need(self.max_views >= 0, "max_views", "must be >= 0")
+        need(self.max_depth_m > 0, "max_depth_m", "must be > 0")
+        need(0 <= self.prune_opacity < 1, "prune_opacity", "must be in [0, 1)")
+        need(0.5 < self.opaque_opacity < 1, "opaque_opacity", "must be in (0.5, 1)")
+        need(0 < self.flat_scale_m <= 0.01, "flat_scale_m", "must be in (0, 0.01]")
+        need(self.refine_iters >= 0, "refine_iters", "must be >= 0")
+        for name in (
+            "lambda_color",
+            "lambda_depth",
+            "lambda_sdf",
+            "lambda_normal",
+            "lr_position_m",
+            "lr_scale",
+            "lr_rotation",
+            "lr_color",
+        ):
+            need(getattr(self, name) >= 0, name, "must be >= 0")
+        need(self.sdf_samples >= 1, "sdf_samples", "must be >= 1")
+        need(self.floor_band_m > 0, "floor_band_m", "must be > 0")
+        need(self.surface_points >= 1000, "surface_points", "must be >= 1000")
+        need(5 <= self.poisson_depth <= 12, "poisson_depth", "must be in [5, 12]")
+        need(0 <= self.density_trim_quantile < 1, "density_trim_quantile", "must be in [0, 1)")
+        need(self.support_radius_m > 0, "support_radius_m", "must be > 0")
+        need(self.boundary_margin_m >= 0, "boundary_margin_m", "must be >= 0")
+        need(self.tsdf_voxel_m > 0, "tsdf_voxel_m", "must be > 0")
+        need(self.tsdf_trunc_voxels >= 1, "tsdf_trunc_voxels", "must be >= 1")

@@ -1,0 +1,130 @@
+"""Mesh extraction from flat Gaussians: level-set points, screened Poisson, trimming, colours.
+
+For an opaque flat Gaussian the level set ``nu(p) = LEVEL`` of its density is the ellipse of radii
+``sqrt(-2 log LEVEL)`` times its two in-plane scales (SuGaR's nu^*); points are drawn uniformly on
+these ellipses, as many per Gaussian as its share of the total area, each with the Gaussian's
+colour and its normal oriented towards the nearest view camera. Open3D's screened Poisson
+reconstruction turns them into a watertight surface, which is then trimmed: vertices of low
+Poisson density (the bottom ``density_trim_quantile``), vertices farther than ``support_radius_m``
+from every sample, and vertices outside the structure boundary (plus a margin) are removed.
+Vertex colours are those of the nearest sample.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+import open3d as o3d
+import torch
+from scipy.spatial import cKDTree
+
+from mgslam.config.mesh import MeshConfig
+from mgslam.io.ply_mesh import TriangleMeshArrays
+from mgslam.io.structure_file import StructureCalibration
+from mgslam.mesh.flat import FlatGaussians
+
+logger = logging.getLogger(__name__)
+
+#: Density level of the extracted level set (SuGaR samples the 0.5 level).
+LEVEL = 0.5
+
+
+def level_set_points(
+    flat: FlatGaussians, n_points: int, camera_centres: np.ndarray, generator: torch.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points on the flat Gaussians' level set.
+
+    Args:
+        flat: the flat Gaussians.
+        n_points: total number of samples, drawn from the Gaussians in proportion to their area.
+        camera_centres: V×3 view centres; each normal is oriented towards the nearest one.
+
+    Returns:
+        ``(points N×3, normals N×3, colours N×3 in [0, 1])``, float64 world coordinates.
+    """
+    with torch.no_grad():
+        scales = torch.exp(flat.log_scales()).double()
+        rot = flat.rotations().double()
+        mask = flat.flat_mask()
+        in_plane = scales[~mask].view(-1, 2)
+        radius = math.sqrt(-2.0 * math.log(LEVEL))
+        area = math.pi * radius**2 * in_plane[:, 0] * in_plane[:, 1]
+        index = torch.multinomial(area / area.sum(), n_points, replacement=True, generator=generator)
+        r = torch.sqrt(torch.rand(len(index), generator=generator, dtype=torch.float64)) * radius
+        theta = torch.rand(len(index), generator=generator, dtype=torch.float64) * (2 * math.pi)
+        local = torch.zeros(len(index), 3, dtype=torch.float64)
+        axes = torch.nonzero(~mask[index])[:, 1].view(-1, 2)
+        rows = torch.arange(len(index))
+        local[rows, axes[:, 0]] = r * torch.cos(theta) * scales[index, axes[:, 0]]
+        local[rows, axes[:, 1]] = r * torch.sin(theta) * scales[index, axes[:, 1]]
+        means = flat.means.detach().double()[index]
+        points = means + (rot[index] @ local[:, :, None])[..., 0]
+        normals = flat.normals().detach().double()[index]
+        colours = flat.colors.detach().double().clamp(0, 1)[index]
+    points, normals = points.numpy(), normals.numpy()
+    nearest = cKDTree(camera_centres).query(points)[1]
+    flip = ((camera_centres[nearest] - points) * normals).sum(axis=1) < 0
+    normals[flip] *= -1
+    return points, normals, colours.numpy()
+
+
+def inside_boundary(points: np.ndarray, structure: StructureCalibration, margin_m: float) -> np.ndarray:
+    """N bool: world points inside the structure boundary (Manhattan frame box) grown by ``margin_m``."""
+    if structure.boundary_min_m is None or structure.boundary_max_m is None:
+        return np.ones(len(points), bool)
+    in_manhattan = points @ np.asarray(structure.R_world_from_manhattan)
+    lo, hi = structure.boundary_min_m - margin_m, structure.boundary_max_m + margin_m
+    return np.all((in_manhattan >= lo) & (in_manhattan <= hi), axis=1)
+
+
+def mesh_to_arrays(mesh: o3d.geometry.TriangleMesh) -> TriangleMeshArrays:
+    """A legacy Open3D mesh with vertex colours (0..1) and normals as :class:`TriangleMeshArrays`."""
+    if not mesh.has_vertex_normals():
+        mesh.compute_vertex_normals()
+    vertices = np.asarray(mesh.vertices, np.float32)
+    colours = np.asarray(mesh.vertex_colors) if mesh.has_vertex_colors() else np.full((len(vertices), 3), 0.5)
+    return TriangleMeshArrays(
+        vertices=vertices,
+        triangles=np.asarray(mesh.triangles, np.int32).reshape(-1, 3),
+        normals=np.asarray(mesh.vertex_normals, np.float32).reshape(-1, 3),
+        colors=np.clip(np.round(colours * 255), 0, 255).astype(np.uint8).reshape(-1, 3),
+    )
+
+
+def poisson_mesh(
+    points: np.ndarray,
+    normals: np.ndarray,
+    colours: np.ndarray,
+    config: MeshConfig,
+    structure: StructureCalibration | None,
+) -> o3d.geometry.TriangleMesh:
+    """Screened Poisson surface of oriented points, trimmed (see the module docstring)."""
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    cloud.normals = o3d.utility.Vector3dVector(normals)
+    cloud.colors = o3d.utility.Vector3dVector(colours)
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        mesh, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(
+            cloud, depth=config.poisson_depth, n_threads=0
+        )
+    densities = np.asarray(densities)
+    vertices = np.asarray(mesh.vertices)
+    remove = densities < np.quantile(densities, config.density_trim_quantile)
+    distance = cKDTree(points).query(vertices, distance_upper_bound=config.support_radius_m)[0]
+    remove |= ~np.isfinite(distance)
+    if structure is not None:
+        remove |= ~inside_boundary(vertices, structure, config.boundary_margin_m)
+    mesh.remove_vertices_by_mask(remove)
+    mesh.remove_unreferenced_vertices()
+    nearest = cKDTree(points).query(np.asarray(mesh.vertices))[1]
+    mesh.vertex_colors = o3d.utility.Vector3dVector(colours[nearest])
+    mesh.compute_vertex_normals()
+    logger.info(
+        "Poisson: %d points -> %d vertices, %d triangles after trimming (%d vertices removed)",
+        len(points),
+        len(mesh.vertices),
+        len(mesh.triangles),
+        int(remove.sum()),
+    )
+    return mesh
