@@ -128,7 +128,7 @@ def refine_flat_gaussians(
         total.backward()
         optimizer.step()
         history.append(
-            {name: float(value.detach()) for name, value in losses.items()} | {"total": float(total)}
+            {name: float(value.detach()) for name, value in losses.items()} | {"total": float(total.detach())}
         )
     wall_s = time.perf_counter() - start
     tenth = max(1, len(history) // 10)
