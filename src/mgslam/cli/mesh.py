@@ -48,14 +48,12 @@ def run(args: argparse.Namespace) -> int:
     from mgslam.config import load_yaml
     from mgslam.config.slam import SlamConfig
     from mgslam.datasets import open_sequence
-    from mgslam.errors import DatasetError
+    from mgslam.io.run_dir import RunDirectory
     from mgslam.mesh import build_meshes
+    from mgslam.mesh.inputs import read_map
 
     run_dir = args.run_dir
-    if not (run_dir / "map.ply").is_file() and not (run_dir / "map_completed.ply").is_file():
-        raise DatasetError(
-            f"{run_dir / 'map.ply'}: not found; RUN_DIR must be a run folder with a Gaussian map"
-        )
+    read_map(run_dir)  # a missing or empty map fails before anything else is read
     config_path = run_dir / "config.yaml"
     config = load_yaml(SlamConfig, config_path) if config_path.is_file() else SlamConfig()
     mesh_config = config.mesh
@@ -73,7 +71,5 @@ def run(args: argparse.Namespace) -> int:
             f"{result.method:5s} {result.path}: {result.mesh.n_vertices} vertices, "
             f"{result.mesh.n_triangles} triangles ({total:.1f} s)"
         )
-    from mgslam.io.run_dir import RunDirectory
-
     RunDirectory(run_dir).write_metrics({"mesh": {m: r.to_dict() for m, r in results.items()}})
     return 0

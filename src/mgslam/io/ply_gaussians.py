@@ -195,7 +195,8 @@ def read_gaussian_ply(path: str | Path) -> GaussianArrays:
                            f"{', '.join(missing)}")
 
     def stack(names: list[str]) -> np.ndarray:
-        return np.stack([np.asarray(table[name], dtype=np.float32) for name in names], axis=1).reshape(n, -1)
+        columns = [np.asarray(table[name], dtype=np.float32) for name in names]
+        return np.stack(columns, axis=1).reshape(n, len(names))
 
     wxyz = stack([f"rot_{i}" for i in range(4)])
     n_semantic = 0

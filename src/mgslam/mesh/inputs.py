@@ -54,6 +54,25 @@ def evenly_spread(n: int, limit: int) -> np.ndarray:
     return np.unique(np.round(np.linspace(0, n - 1, limit)).astype(int))
 
 
+def read_map(run_root: str | Path) -> tuple[Path, GaussianArrays]:
+    """The map the mesh stage uses (map_completed.ply, else map.ply) and its Gaussians.
+
+    Raises:
+        DatasetError: the folder does not exist, has neither file, or the map is empty.
+    """
+    root = Path(run_root)
+    if not root.is_dir():
+        raise DatasetError(f"{root}: run folder not found")
+    completed = root / COMPLETED_MAP_NAME
+    map_path = completed if completed.is_file() else RunDirectory(root).map_ply
+    if not map_path.is_file():
+        raise DatasetError(f"{map_path}: not found; the run folder has no Gaussian map (run with --no-map?)")
+    gaussians = read_gaussian_ply(map_path)
+    if len(gaussians) == 0:
+        raise DatasetError(f"{map_path}: the Gaussian map is empty, there is no surface to mesh")
+    return map_path, gaussians
+
+
 def read_mesh_inputs(run_root: str | Path, camera: Camera, config: MeshConfig) -> MeshInputs:
     """Reads the map, the keyframe views and the structure of a run folder.
 
@@ -62,16 +81,8 @@ def read_mesh_inputs(run_root: str | Path, camera: Camera, config: MeshConfig) -
             is empty, or keyframes.txt is missing or malformed (one sentence naming the file).
     """
     root = Path(run_root)
-    if not root.is_dir():
-        raise DatasetError(f"{root}: run folder not found")
+    map_path, gaussians = read_map(root)
     files = RunDirectory(root)
-    completed = root / COMPLETED_MAP_NAME
-    map_path = completed if completed.is_file() else files.map_ply
-    if not map_path.is_file():
-        raise DatasetError(f"{files.map_ply}: no Gaussian map in the run folder (was it run with --no-map?)")
-    gaussians = read_gaussian_ply(map_path)
-    if len(gaussians) == 0:
-        raise DatasetError(f"{map_path}: the Gaussian map is empty, there is no surface to mesh")
     _, world_from_cam = read_tum_trajectory(files.keyframes)
     world_from_cam = world_from_cam[evenly_spread(len(world_from_cam), config.max_views)]
     structure_path = root / STRUCTURE_NAME

@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from tests.unit.mesh.scenes import CAMERA, box_distance_m, box_room, box_room_views
 
 from mgslam.config.mesh import MeshConfig
 from mgslam.geometry import matrix_to_quat_xyzw
@@ -14,7 +15,6 @@ from mgslam.mesh.floor import find_floor
 from mgslam.mesh.inputs import MeshInputs
 from mgslam.mesh.refine import refine_flat_gaussians
 from mgslam.mesh.views import render_views
-from tests.unit.mesh.scenes import CAMERA, box_distance_m, box_room, box_room_views
 
 FAST = MeshConfig(refine_iters=10, surface_points=20_000, poisson_depth=8)
 SIZE = (3.0, 2.4, 2.2)

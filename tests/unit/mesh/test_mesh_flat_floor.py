@@ -5,12 +5,12 @@ import logging
 
 import numpy as np
 import torch
+from tests.unit.mesh.scenes import box_room, box_room_views
 
 from mgslam.geometry import quat_xyzw_to_matrix
 from mgslam.io.structure_file import StructureCalibration, StructurePlane
 from mgslam.mesh.flat import FlatGaussians, facing_normals
 from mgslam.mesh.floor import find_floor
-from tests.unit.mesh.scenes import box_room, box_room_views
 
 
 def test_flat_gaussians_pin_the_smallest_axis_and_prune_transparent_ones(rng):
