@@ -311,3 +311,41 @@ def _floor_scores(
         normal_error_deg=float(np.mean(angles)) if len(angles) else float("nan"),
         n_floor_vertices=int(floor_vertices.sum()),
     )
+
+
+def run_mesh_files(run_root: str | Path) -> dict[str, Path]:
+    """The meshes of a run folder by file name: ``mesh.ply`` and any ``mesh_<method>.ply``."""
+    root = Path(run_root)
+    return {path.name: path for path in sorted(root.glob("mesh*.ply")) if path.is_file()}
+
+
+def evaluate_run_meshes(
+    run_root: str | Path,
+    dataset_path: str | Path,
+    camera: Camera,
+    gt_world_from_cam: np.ndarray,
+    gt_from_est: np.ndarray | None,
+) -> dict | None:
+    """Scores every mesh of a run against its synthetic data set's scene mesh.
+
+    Args:
+        run_root: the run folder (``mesh.ply``, ``mesh_tsdf.ply``, ...).
+        dataset_path: the data set (``scene/mesh.ply``, ``scene/manhattan.json``).
+        camera: the data set's camera; ``gt_world_from_cam``: its ground-truth poses (N×4×4).
+        gt_from_est: 4×4 map from the run's world into the ground truth's (the ATE alignment).
+
+    Returns:
+        ``{"protocol", "meshes": {file name: MeshQuality.to_dict()}}``, or None when the run has no
+        mesh or the data set no scene mesh.
+    """
+    from mgslam.io.ply_mesh import read_mesh_ply
+
+    files = run_mesh_files(run_root)
+    if not files:
+        return None
+    truth = load_ground_truth(dataset_path, camera, gt_world_from_cam)
+    if truth is None:
+        return None
+    quality = {name: evaluate_mesh(read_mesh_ply(f), truth, gt_from_est) for name, f in files.items()}
+    meshes = {name: q.to_dict() for name, q in quality.items()}
+    return {"protocol": MESH_PROTOCOL, "aligned": gt_from_est is not None, "meshes": meshes}

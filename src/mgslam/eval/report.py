@@ -24,6 +24,8 @@ from matplotlib.figure import Figure
 from mgslam.datasets.base import Sequence
 from mgslam.errors import EvaluationError
 from mgslam.eval.image import LPIPS_NOT_AVAILABLE
+from mgslam.eval.mesh_pictures import shaded_view
+from mgslam.eval.mesh_quality import run_mesh_files
 from mgslam.eval.plots import plot_trajectory_evaluation
 from mgslam.eval.run_evaluation import (
     VIEW_GROUPS,
@@ -408,6 +410,49 @@ def _rendering_section(evaluation: dict, views: list[tuple[str, RenderedView]]) 
     return "\n".join(parts)
 
 
+_MESH_COLUMNS = (
+    ("accuracy_cm", "acc. cm"), ("completion_cm", "comp. cm"), ("completion_ratio", "comp. <5 cm"),
+    ("fscore_5cm", "F@5 cm"), ("fscore_2cm", "F@2 cm"), ("normal_consistency", "normal cons."),
+)
+
+
+def _mesh_section(mesh_eval: dict | None, run, sequence: Sequence) -> str:
+    """The meshes of the run: quality table (all observed surface, then the floor) and pictures."""
+    from mgslam.io.ply_mesh import read_mesh_ply
+
+    files = run_mesh_files(run.root)
+    if not files:
+        return ""
+    parts = ["<h2>Mesh</h2>"]
+    scores = (mesh_eval or {}).get("meshes", {})
+    if scores:
+        rows = []
+        for name, quality in scores.items():
+            surface, floor = quality.get("surface") or {}, quality.get("floor") or {}
+            cells = [_fmt(surface.get(key)) for key, _ in _MESH_COLUMNS]
+            floor_cells = [_fmt(floor.get("completion_ratio")), _fmt(floor.get("normal_error_deg"))]
+            rows.append([name, str(quality["n_triangles"]), *cells, *floor_cells])
+        labels = [label for _, label in _MESH_COLUMNS]
+        header = ["mesh", "triangles", *labels, "floor comp.", "floor normal deg"]
+        parts += [_table(header, rows), f"<p>{html.escape(mesh_eval['protocol'])}</p>"]
+    poses = run.keyframe_world_from_cam
+    if len(poses):
+        camera = sequence.camera.scaled(min(1.0, 320 / sequence.camera.width))
+        picks = poses[[len(poses) // 4, (3 * len(poses)) // 4]]
+        fig = Figure(figsize=(3.2 * len(picks), 2.6 * len(files)), dpi=90)
+        FigureCanvasAgg(fig)
+        for row, (name, path) in enumerate(files.items()):
+            mesh = read_mesh_ply(path)
+            for col, pose in enumerate(picks):
+                ax = fig.add_subplot(len(files), len(picks), row * len(picks) + col + 1)
+                ax.imshow(shaded_view(mesh, camera, pose))
+                ax.set_axis_off()
+                ax.set_title(name, fontsize=8)
+        fig.tight_layout()
+        parts.append(_img(_png_bytes(fig), "mesh pictures at two keyframes"))
+    return "\n".join(parts)
+
+
 def write_report(
     run_dir: str | Path,
     evaluation: dict | None,
@@ -461,6 +506,7 @@ def write_report(
             f"<pre>{html.escape(evaluation['protocol'])}</pre>",
             _trajectory_section(evaluation, trajectory),
             _rendering_section(evaluation, views),
+            _mesh_section(evaluation.get("mesh"), run, sequence),
             "</body>",
             "</html>",
         ]

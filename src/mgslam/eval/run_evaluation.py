@@ -47,6 +47,7 @@ from mgslam.datasets.base import Sequence
 from mgslam.errors import DatasetError, EvaluationError
 from mgslam.eval.image import LPIPS_NOT_AVAILABLE, ImageMetrics, evaluate_view, format_rendering_table
 from mgslam.eval.lpips import find_lpips_weights
+from mgslam.eval.mesh_quality import evaluate_run_meshes
 from mgslam.eval.protocol import (
     ATE_MAX_DT_S,
     EVALUATION_PROTOCOL,
@@ -615,6 +616,17 @@ def evaluate_rendering(
     }
 
 
+def _evaluate_meshes(
+    run: RunFiles, sequence: Sequence, trajectory: TrajectoryEvaluation | None
+) -> dict | None:
+    """Mesh scores (:func:`mgslam.eval.mesh_quality.evaluate_run_meshes`) when there is ground truth."""
+    ground_truth = sequence.ground_truth()
+    if ground_truth is None or trajectory is None:
+        return None
+    gt_from_est = trajectory.ate.alignment.matrix()
+    return evaluate_run_meshes(run.root, sequence.path, sequence.camera, ground_truth[1], gt_from_est)
+
+
 def evaluate_run(
     run_dir: str | Path,
     sequence: Sequence,
@@ -699,6 +711,7 @@ def evaluate_run(
         "trajectory_note": trajectory_note,
         "rendering": rendering,
         "rendering_note": rendering_note,
+        "mesh": _evaluate_meshes(run, sequence, trajectory),
         "elapsed_s": time.perf_counter() - start,
     }
     logger.info("evaluated %s in %.1f s", run.root, evaluation["elapsed_s"])
