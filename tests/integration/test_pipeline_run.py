@@ -9,6 +9,7 @@ import pytest
 
 from mgslam.cli import main
 from mgslam.config.mapping import MappingConfig
+from mgslam.config.mesh import MeshConfig
 from mgslam.config.slam import SlamConfig
 from mgslam.datasets import open_sequence
 from mgslam.errors import MgslamError
@@ -23,7 +24,8 @@ TINY_MAPPING = MappingConfig(resolution_scale=0.5, iters_per_keyframe=4, refine_
 
 
 def _config(**changes) -> SlamConfig:
-    return dataclasses.replace(SlamConfig(mapping=TINY_MAPPING, checkpoint_every_keyframes=1), **changes)
+    base = SlamConfig(mapping=TINY_MAPPING, checkpoint_every_keyframes=1, mesh=MeshConfig(enabled=False))
+    return dataclasses.replace(base, **changes)
 
 
 def test_tracking_only_run_writes_outputs_and_tracks_accurately(small_room, tmp_path, capsys):

@@ -1,0 +1,116 @@
+"""Mesh stage benchmark: our SuGaR-style mesh against the TSDF baseline of the same rendered views.
+
+For each case (a finished ``mgslam run`` folder and its synthetic data set) the mesh stage runs in
+a child process (wall time and that process's peak RSS), then both meshes are scored against the
+ground-truth scene mesh (:mod:`mgslam.eval.mesh_quality`, after the ATE alignment). Targets (issue
+13): F@5cm >= 1.1x TSDF and F@2cm >= TSDF on the noisy ``room`` and ``partial`` presets; floor normal
+error <= 2 deg; mesh stage <= 120 s and <= 4 GiB peak RSS for the 300-frame room.
+
+    .venv/bin/python benchmarks/mesh.py --case room RUN_DIR DATA [--case partial RUN_DIR DATA]
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import resource
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from _common import write_results
+from mgslam.config import load_yaml
+from mgslam.config.slam import SlamConfig
+from mgslam.datasets import open_sequence
+from mgslam.eval.mesh_quality import evaluate_run_meshes
+from mgslam.eval.trajectory import evaluate_trajectory
+from mgslam.io.trajectory import read_tum_trajectory
+
+RESULTS = Path(__file__).resolve().parent / "results" / "mesh.json"
+TARGETS = {"f5_ratio": 1.1, "f2_ratio": 1.0, "floor_normal_deg": 2.0, "wall_s": 120.0, "peak_rss_gib": 4.0}
+
+
+def _stage(run_dir: str, data: str) -> None:
+    from mgslam.mesh import build_meshes
+
+    config = load_yaml(SlamConfig, Path(run_dir) / "config.yaml")
+    camera = open_sequence(Path(data)).camera
+    build_meshes(run_dir, camera, config.mesh, background=config.mapping.background, seed=config.seed)
+
+
+def run_stage(run_dir: Path, data: Path) -> tuple[float, float]:
+    """Runs the mesh stage in a child process; returns (wall s, the child's peak RSS GiB)."""
+    start = time.perf_counter()
+    child = mp.get_context("spawn").Process(target=_stage, args=(str(run_dir), str(data)))
+    child.start()
+    child.join()
+    if child.exitcode != 0:
+        raise SystemExit(f"mesh stage failed on {run_dir} (exit {child.exitcode})")
+    peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return time.perf_counter() - start, peak_kib / 2**20
+
+
+def score(run_dir: Path, data: Path) -> dict:
+    sequence = open_sequence(data)
+    gt_t, gt_poses = sequence.ground_truth()
+    est_t, est_poses = read_tum_trajectory(run_dir / "trajectory.txt")
+    trajectory = evaluate_trajectory(gt_t, gt_poses, est_t, est_poses)
+    gt_from_est = trajectory.ate.alignment.matrix()
+    return evaluate_run_meshes(run_dir, data, sequence.camera, gt_poses, gt_from_est)["meshes"]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--case", nargs=3, action="append", metavar=("NAME", "RUN_DIR", "DATA"), required=True
+    )
+    args = parser.parse_args()
+    load_before = os.getloadavg()
+    cases = {}
+    for name, run_dir, data in args.case:
+        work = Path(tempfile.mkdtemp(prefix=f"mesh_bench_{name}_"))
+        for item in Path(run_dir).iterdir():  # the stage writes into a copy; the run stays as it was
+            if item.is_file() and not item.name.startswith("mesh"):
+                shutil.copy2(item, work / item.name)
+        load = os.getloadavg()
+        wall_s, peak_gib = run_stage(work, Path(data))
+        meshes = score(work, Path(data))
+        ours, tsdf = meshes["mesh.ply"], meshes["mesh_tsdf.ply"]
+        cases[name] = {
+            "run_dir": str(run_dir),
+            "data": str(data),
+            "load_average_at_start": load,
+            "wall_s": wall_s,
+            "peak_rss_gib": peak_gib,
+            "sugar": ours,
+            "tsdf": tsdf,
+            "f5_ratio": ours["surface"]["fscore_5cm"] / max(tsdf["surface"]["fscore_5cm"], 1e-9),
+            "f2_ratio": ours["surface"]["fscore_2cm"] / max(tsdf["surface"]["fscore_2cm"], 1e-9),
+        }
+        shutil.rmtree(work)
+    print(f"load average before: {load_before[0]:.2f} (1 min)")
+    header = "case     method  F@5cm  F@2cm  acc cm  comp cm  comp<5  NC     floor comp  floor n deg"
+    print(header)
+    for name, case in cases.items():
+        for method in ("sugar", "tsdf"):
+            s, f = case[method]["surface"], case[method]["floor"] or {}
+            nan = float("nan")
+            print(
+                f"{name:8s} {method:6s} {s['fscore_5cm']:.3f}  {s['fscore_2cm']:.3f} {s['accuracy_cm']:6.2f} "
+                f"{s['completion_cm']:7.2f}  {s['completion_ratio']:.3f}  {s['normal_consistency']:.3f}  "
+                f"{f.get('completion_ratio', nan):10.3f}  {f.get('normal_error_deg', nan):6.2f}"
+            )
+        print(
+            f"{name:8s} ratio   F@5 {case['f5_ratio']:.3f} (target >= {TARGETS['f5_ratio']}), "
+            f"F@2 {case['f2_ratio']:.3f} (target >= {TARGETS['f2_ratio']}); stage {case['wall_s']:.1f} s, "
+            f"peak RSS {case['peak_rss_gib']:.2f} GiB, load {case['load_average_at_start'][0]:.1f}"
+        )
+    write_results(RESULTS, " ".join(sys.argv), load_before, {"targets": TARGETS, "cases": cases})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
