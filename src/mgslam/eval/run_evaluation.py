@@ -63,7 +63,7 @@ from mgslam.eval.trajectory import (
 )
 from mgslam.geometry import invert
 from mgslam.io.association import associate_timestamps
-from mgslam.io.ply_gaussians import read_gaussian_ply, sh_dc_to_rgb
+from mgslam.io.ply_gaussians import read_gaussian_ply
 from mgslam.io.run_dir import RunDirectory
 from mgslam.io.trajectory import read_tum_trajectory
 from mgslam.mapping.keyframe_window import resize_depth
@@ -72,7 +72,7 @@ from mgslam.mapping.localize import (
     LOCALIZE_LAMBDA_DEPTH,
     localize_frame,
 )
-from mgslam.render import GaussianParams, render, resolve_backend
+from mgslam.render import GaussianParams, params_from_arrays, render, resolve_backend
 from mgslam.types import Camera, Frame
 
 logger = logging.getLogger(__name__)
@@ -138,18 +138,7 @@ class RunFiles:
 def gaussian_params_from_ply(path: str | Path) -> GaussianParams:
     """The Gaussians of a 3DGS PLY as render parameters; colours are the SH degree-0 RGB clamped to
     0..1 (as the mapper renders them); semantic channels are left out."""
-    arrays = read_gaussian_ply(path)
-
-    def tensor(values: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(np.ascontiguousarray(values, dtype=np.float32))
-
-    return GaussianParams(
-        means=tensor(arrays.means),
-        log_scales=tensor(arrays.log_scales),
-        quats_xyzw=tensor(arrays.quats_xyzw),
-        opacity_logits=tensor(arrays.opacity_logits),
-        colors=tensor(np.clip(sh_dc_to_rgb(arrays.sh_dc), 0.0, 1.0)),
-    )
+    return params_from_arrays(read_gaussian_ply(path))
 
 
 def _background(config_path: Path) -> tuple[float, float, float]:

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from mgslam.io.ply_gaussians import GaussianArrays, sh_dc_to_rgb
+from mgslam.io.ply_gaussians import GaussianArrays
 from mgslam.mapping.semantics import decode_semantics
 from mgslam.mesh.floor import FloorReference
-from mgslam.render import GaussianParams, render
+from mgslam.render import params_from_arrays, render
 from mgslam.types import SEMANTIC_CLASSES, Camera
 
 
@@ -45,22 +45,6 @@ class RenderedView:
         return torch.from_numpy(self.world_from_cam[:3, 3]).to(torch.float32)
 
 
-def arrays_to_params(arrays: GaussianArrays) -> GaussianParams:
-    """Render parameters of a map as written (colours clamped to [0, 1], semantics as features)."""
-
-    def tensor(values: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(np.ascontiguousarray(values, dtype=np.float32))
-
-    return GaussianParams(
-        means=tensor(arrays.means),
-        log_scales=tensor(arrays.log_scales),
-        quats_xyzw=tensor(arrays.quats_xyzw),
-        opacity_logits=tensor(arrays.opacity_logits),
-        colors=tensor(np.clip(sh_dc_to_rgb(arrays.sh_dc), 0.0, 1.0)),
-        features=None if arrays.semantics is None else tensor(arrays.semantics),
-    )
-
-
 def surface_points(depth_m: np.ndarray, camera: Camera, world_from_cam: np.ndarray) -> np.ndarray:
     """H×W×3 world points of an H×W z-depth image (float64; rows of no surface are meaningless)."""
     rays = camera.pixel_rays().astype(np.float64) * depth_m[..., None]
@@ -78,7 +62,7 @@ def render_views(
     background: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> list[RenderedView]:
     """Renders the map at every pose of ``world_from_cam`` (V×4×4) through ``camera``."""
-    params = arrays_to_params(arrays)
+    params = params_from_arrays(arrays, semantics=True)
     views = []
     with torch.no_grad():
         for pose in world_from_cam:

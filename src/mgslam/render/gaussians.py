@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
+
+from mgslam.io.ply_gaussians import GaussianArrays, sh_dc_to_rgb
 
 
 @dataclass
@@ -52,6 +55,23 @@ class GaussianParams:
 
     def __len__(self) -> int:
         return int(self.means.shape[0])
+
+
+def params_from_arrays(arrays: GaussianArrays, *, semantics: bool = False) -> GaussianParams:
+    """Render parameters of a map as stored (float32 CPU tensors, colours the SH degree-0 RGB clamped
+    to 0..1 as the mapper renders them; the semantic channels as ``features`` when asked and present)."""
+
+    def tensor(values: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(np.ascontiguousarray(values, dtype=np.float32))
+
+    return GaussianParams(
+        means=tensor(arrays.means),
+        log_scales=tensor(arrays.log_scales),
+        quats_xyzw=tensor(arrays.quats_xyzw),
+        opacity_logits=tensor(arrays.opacity_logits),
+        colors=tensor(np.clip(sh_dc_to_rgb(arrays.sh_dc), 0.0, 1.0)),
+        features=tensor(arrays.semantics) if semantics and arrays.semantics is not None else None,
+    )
 
 
 #: Pixels with less accumulated opacity have no expected depth (see RenderOutput.expected_depth).
