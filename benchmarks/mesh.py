@@ -34,7 +34,11 @@ TARGETS = {"f5_ratio": 1.1, "f2_ratio": 1.0, "floor_normal_deg": 2.0, "wall_s": 
 
 
 def _stage(run_dir: str, data: str) -> None:
+    import logging
+
     from mgslam.mesh import build_meshes
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
 
     config = load_yaml(SlamConfig, Path(run_dir) / "config.yaml")
     camera = open_sequence(Path(data)).camera

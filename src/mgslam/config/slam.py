@@ -63,8 +63,8 @@ def slam_preset(name: str) -> SlamConfig:
     ``default``: the tracker's default features (measured as accurate as the paper's counts and
     faster), CPU mapping settings (half resolution, 60 iterations per keyframe). ``paper``: the
     paper's feature counts and full mapping schedule (slow on a CPU). ``preview``: a map in seconds
-    (10 iterations per keyframe, 50 of refinement) to check a data set or the installation, not for
-    quality.
+    (10 iterations per keyframe, 50 of refinement, a coarse mesh) to check a data set or the
+    installation, not for quality.
     """
     if name == "default":
         return SlamConfig()
@@ -72,7 +72,8 @@ def slam_preset(name: str) -> SlamConfig:
         return SlamConfig(tracking=tracking_preset("paper"), mapping=MAPPING_PRESETS["paper"])
     if name == "preview":
         preview = dataclasses.replace(MAPPING_PRESETS["cpu"], iters_per_keyframe=10, refine_iters=50)
-        return SlamConfig(mapping=preview)
+        quick_mesh = MeshConfig(refine_iters=20, surface_points=50_000, poisson_depth=8)
+        return SlamConfig(mapping=preview, mesh=quick_mesh)
     raise ConfigError(f"unknown preset {name!r}; known: {', '.join(SLAM_PRESETS)}")
 
 
