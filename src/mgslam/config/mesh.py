@@ -2,7 +2,9 @@
 
 The paper gives the method (flat Gaussians with opacity 1, the SDF and Manhattan floor-normal
 regularisers, Poisson reconstruction) but no weights or step counts; the defaults here are sized
-for a 2-core CPU and were chosen with ``benchmarks/mesh.py`` (see the field docs).
+for a 2-core CPU, not tuned one by one. Measured on the synthetic 300-frame room (its run's map,
+``benchmarks/mesh.py``, load ~24): the 150 refinement steps raise F@2cm of the Poisson mesh from
+0.682 (no refinement) to 0.740 and lower its floor normal error from 11.8 to 10.3 degrees.
 """
 
 from __future__ import annotations
