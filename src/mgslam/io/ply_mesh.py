@@ -107,11 +107,11 @@ def write_mesh_ply(path: str | Path, mesh: TriangleMeshArrays, comment: str = ""
     atomic_write_bytes(path, ("\n".join(header) + "\n").encode("ascii") + vertex.tobytes() + face.tobytes())
 
 
-def read_mesh_ply(path: str | Path) -> TriangleMeshArrays:
-    """Reads a file written by :func:`write_mesh_ply`.
+def split_binary_ply(path: str | Path) -> tuple[list[str], dict[str, int], bytes]:
+    """``(header lines without comments, element counts, data bytes)`` of a PLY file.
 
     Raises:
-        DatasetError: naming the file when it is missing, truncated or has another layout.
+        DatasetError: the file is missing or has no ``ply`` magic / ``end_header``.
     """
     path = Path(path)
     if not path.is_file():
@@ -126,6 +126,16 @@ def read_mesh_ply(path: str | Path) -> TriangleMeshArrays:
         parts = line.split()
         if parts[:1] == ["element"] and len(parts) == 3:
             counts[parts[1]] = int(parts[2])
+    return lines, counts, data[end + len(b"end_header\n") :]
+
+
+def read_mesh_ply(path: str | Path) -> TriangleMeshArrays:
+    """Reads a file written by :func:`write_mesh_ply`.
+
+    Raises:
+        DatasetError: naming the file when it is missing, truncated or has another layout.
+    """
+    lines, counts, body = split_binary_ply(path)
     props = [line for line in lines if line.startswith("property")]
     if (
         "format binary_little_endian 1.0" not in lines
@@ -133,7 +143,6 @@ def read_mesh_ply(path: str | Path) -> TriangleMeshArrays:
         or set(counts) != {"vertex", "face"}
     ):
         raise DatasetError(f"{path}: not a mesh PLY as mgslam writes it (binary, normals and colours)")
-    body = data[end + len(b"end_header\n") :]
     n_v, n_f = counts["vertex"], counts["face"]
     if len(body) != n_v * _VERTEX.itemsize + n_f * _FACE.itemsize:
         raise DatasetError(

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mgslam.errors import DatasetError
+from mgslam.io.ply_mesh import split_binary_ply
 from mgslam.types import SEMANTIC_CLASSES
 from mgslam.utils.atomic import atomic_write_bytes
 
@@ -74,21 +75,7 @@ def read_labelled_mesh_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, np
     Raises:
         DatasetError: naming the file when it is missing, truncated or has another layout.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise DatasetError(f"{path}: mesh file not found")
-    data = path.read_bytes()
-    end = data.find(b"end_header\n")
-    if not data.startswith(b"ply\n") or end < 0:
-        raise DatasetError(f"{path}: not a PLY file (no 'ply' magic or 'end_header')")
-    lines = [
-        line for line in data[:end].decode("ascii", "replace").splitlines() if not line.startswith("comment")
-    ]
-    counts = {}
-    for line in lines:
-        parts = line.split()
-        if parts[:1] == ["element"] and len(parts) == 3:
-            counts[parts[1]] = int(parts[2])
+    lines, counts, body = split_binary_ply(path)
     face_props = [line for line in lines if line.startswith("property")][3:]
     if (
         "format binary_little_endian 1.0" not in lines
@@ -98,7 +85,6 @@ def read_labelled_mesh_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, np
         raise DatasetError(
             f"{path}: not a labelled mesh PLY (binary little endian, face label + colour) as mgslam writes"
         )
-    body = data[end + len(b"end_header\n") :]
     n_v, n_f = counts["vertex"], counts["face"]
     if len(body) != n_v * _VERTEX.itemsize + n_f * _FACE.itemsize:
         raise DatasetError(
