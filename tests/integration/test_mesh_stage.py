@@ -11,6 +11,7 @@ from mgslam.config.mapping import MappingConfig
 from mgslam.config.mesh import MeshConfig
 from mgslam.config.slam import SlamConfig
 from mgslam.datasets import open_sequence
+from mgslam.eval.report import write_report
 from mgslam.eval.run_evaluation import evaluate_run
 from mgslam.io.run_dir import RunDirectory
 from mgslam.pipeline.system import SlamSystem
@@ -35,6 +36,9 @@ def test_run_writes_meshes_that_open_in_open3d_and_are_scored(small_room, tmp_pa
     scores = evaluation["mesh"]["meshes"]
     assert set(scores) == {"mesh.ply", "mesh_tsdf.ply"}
     assert 0 < scores["mesh.ply"]["surface"]["fscore_5cm"] <= 1
+    page = write_report(run_dir.root, evaluation, sequence).read_text()
+    section = page[page.index("<h2>Mesh</h2>") :]
+    assert "mesh_tsdf.ply" in section and "F@5 cm" in section and "data:image/png;base64" in section
     # `mgslam mesh` rebuilds the TSDF mesh alone into mesh.ply
     assert main(["mesh", str(run_dir.root), "--method", "tsdf", "--data", str(small_room)]) == 0
     assert "tsdf" in capsys.readouterr().out

@@ -124,6 +124,7 @@ def test_metrics_json_gets_the_evaluation_and_keeps_other_keys(exact_run):
         "trajectory_note",
         "rendering",
         "rendering_note",
+        "mesh",
         "elapsed_s",
     }
     assert stored["protocol"] == EVALUATION_PROTOCOL
