@@ -21,6 +21,7 @@ from mgslam.io.output_folder import WRITE_FAILURES
 COMMAND_MODULES = (
     "mgslam.cli.run",
     "mgslam.cli.build_info",
+    "mgslam.cli.mesh",
     "mgslam.cli.eval",
     "mgslam.cli.info",
     "mgslam.cli.synth",

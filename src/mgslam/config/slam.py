@@ -9,6 +9,7 @@ from pathlib import Path
 from mgslam.config.base import apply_diff, doc_field, validate_fields
 from mgslam.config.dataset import DatasetConfig
 from mgslam.config.mapping import MAPPING_PRESETS, MappingConfig
+from mgslam.config.mesh import MeshConfig
 from mgslam.config.tracking import TrackingConfig, tracking_preset
 from mgslam.config.yaml_text import read_yaml_mapping
 from mgslam.errors import ConfigError
@@ -53,6 +54,7 @@ class SlamConfig:
     mapping: MappingConfig = field(
         default_factory=lambda: MAPPING_PRESETS["cpu"], metadata={"doc": "the Gaussian mapping backend"}
     )
+    mesh: MeshConfig = field(default_factory=MeshConfig, metadata={"doc": "the mesh stage (mesh.ply)"})
 
     dataset: DatasetConfig = field(
         default_factory=DatasetConfig, metadata={"doc": "how the sequence is opened (--depth-scale)"}
@@ -68,8 +70,8 @@ def slam_preset(name: str) -> SlamConfig:
     ``default``: the tracker's default features (measured as accurate as the paper's counts and
     faster), CPU mapping settings (half resolution, 60 iterations per keyframe). ``paper``: the
     paper's feature counts and full mapping schedule (slow on a CPU). ``preview``: a map in seconds
-    (10 iterations per keyframe, 50 of refinement) to check a data set or the installation, not for
-    quality.
+    (10 iterations per keyframe, 50 of refinement, a coarse mesh) to check a data set or the
+    installation, not for quality.
     """
     if name == "default":
         return SlamConfig()
@@ -77,7 +79,8 @@ def slam_preset(name: str) -> SlamConfig:
         return SlamConfig(preset=name, tracking=tracking_preset("paper"), mapping=MAPPING_PRESETS["paper"])
     if name == "preview":
         preview = dataclasses.replace(MAPPING_PRESETS["cpu"], iters_per_keyframe=10, refine_iters=50)
-        return SlamConfig(preset=name, mapping=preview)
+        quick_mesh = MeshConfig(refine_iters=20, surface_points=50_000, poisson_depth=8)
+        return SlamConfig(preset=name, mapping=preview, mesh=quick_mesh)
     raise ConfigError(f"unknown preset {name!r}; known: {', '.join(SLAM_PRESETS)}")
 
 

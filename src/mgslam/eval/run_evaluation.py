@@ -30,7 +30,9 @@ under the key ``"evaluation"``, beside the run's own sections. A run interrupted
 outputs is evaluated as it is and marked partial (``run.completeness``).
 
 Further evaluations (structure completion, mesh) hook in through :data:`SECTION_EVALUATORS`: each
-entry is a function ``(run: RunFiles, sequence) -> section | None`` returning a dataclass with
+entry is a function ``(run: RunFiles, sequence, trajectory) -> section | None`` (``trajectory``: the
+:class:`TrajectoryEvaluation` or None, whose ATE alignment maps the run into the ground truth)
+returning a dataclass with
 ``key``, ``title`` and ``to_dict()`` (:class:`~mgslam.eval.run_results.EvaluationSection`).
 """
 
@@ -51,6 +53,7 @@ from mgslam.datasets.base import Sequence
 from mgslam.errors import DatasetError, EvaluationError
 from mgslam.eval.image import LPIPS_NOT_AVAILABLE, ImageMetrics, evaluate_view, format_rendering_table
 from mgslam.eval.lpips import find_lpips_weights
+from mgslam.eval.mesh_quality import MeshSection, evaluate_run_meshes
 from mgslam.eval.protocol import (
     ATE_MAX_DT_S,
     EVALUATION_PROTOCOL,
@@ -76,7 +79,7 @@ from mgslam.eval.trajectory import (
 )
 from mgslam.geometry import invert
 from mgslam.io.association import associate_timestamps
-from mgslam.io.ply_gaussians import read_gaussian_ply, sh_dc_to_rgb
+from mgslam.io.ply_gaussians import read_gaussian_ply
 from mgslam.io.run_dir import RunDirectory
 from mgslam.io.trajectory import read_tum_trajectory
 from mgslam.mapping.keyframe_window import resize_depth
@@ -85,7 +88,7 @@ from mgslam.mapping.localize import (
     LOCALIZE_LAMBDA_DEPTH,
     localize_frame,
 )
-from mgslam.render import GaussianParams, render, resolve_backend
+from mgslam.render import GaussianParams, params_from_arrays, render, resolve_backend
 from mgslam.types import Camera, Frame
 
 logger = logging.getLogger(__name__)
@@ -99,7 +102,8 @@ TRUE_DEPTH_RULE = (
     "true depth L1: the same rendered depth against the scene mesh ray-cast at the frame's ground-truth "
     "pose, on the same pixels"
 )
-#: Further evaluations, each ``(run, sequence) -> section or None`` (see the module docstring).
+#: Further evaluations, each ``(run, sequence, trajectory) -> section or None`` (module docstring);
+#: the mesh evaluator is appended below its definition.
 SECTION_EVALUATORS: list = []
 DEPTH_RULE = (
     "expected rendered depth (alpha-blended depth / alpha, where alpha >= 0.5) against captured depth, "
@@ -143,18 +147,7 @@ class RunFiles:
 def gaussian_params_from_ply(path: str | Path) -> GaussianParams:
     """The Gaussians of a 3DGS PLY as render parameters; colours are the SH degree-0 RGB clamped to
     0..1 (as the mapper renders them); semantic channels are left out."""
-    arrays = read_gaussian_ply(path)
-
-    def tensor(values: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(np.ascontiguousarray(values, dtype=np.float32))
-
-    return GaussianParams(
-        means=tensor(arrays.means),
-        log_scales=tensor(arrays.log_scales),
-        quats_xyzw=tensor(arrays.quats_xyzw),
-        opacity_logits=tensor(arrays.opacity_logits),
-        colors=tensor(np.clip(sh_dc_to_rgb(arrays.sh_dc), 0.0, 1.0)),
-    )
+    return params_from_arrays(read_gaussian_ply(path))
 
 
 def _background(config_path: Path) -> tuple[float, float, float]:
@@ -548,6 +541,21 @@ def evaluate_rendering(
     )
 
 
+def _evaluate_meshes(
+    run: RunFiles, sequence: Sequence, trajectory: TrajectoryEvaluation | None
+) -> MeshSection | None:
+    """Mesh scores (:func:`mgslam.eval.mesh_quality.evaluate_run_meshes`) when there is ground truth."""
+    ground_truth = sequence.ground_truth()
+    if ground_truth is None or trajectory is None:
+        return None
+    gt_from_est = trajectory.ate.alignment.matrix()
+    scores = evaluate_run_meshes(run.root, sequence.path, sequence.camera, ground_truth[1], gt_from_est)
+    return None if scores is None else MeshSection(scores)
+
+
+SECTION_EVALUATORS.append(_evaluate_meshes)
+
+
 def evaluate_run(
     run_dir: str | Path,
     sequence: Sequence,
@@ -634,7 +642,9 @@ def evaluate_run(
         rendering_note=rendering_note,
         elapsed_s=0.0,
     )
-    evaluation.sections = [s for s in (evaluate(run, sequence) for evaluate in SECTION_EVALUATORS) if s]
+    evaluation.sections = [
+        s for s in (evaluate(run, sequence, trajectory) for evaluate in SECTION_EVALUATORS) if s
+    ]
     evaluation.elapsed_s = time.perf_counter() - start
     if evaluation.run.partial:
         logger.warning("%s: %s", run.root, evaluation.partial_note)

@@ -27,6 +27,7 @@ from mgslam.mapping import Mapper
 from mgslam.pipeline.checkpoint import Checkpoint, CheckpointState
 from mgslam.pipeline.mapping_frames import MappingFrames
 from mgslam.pipeline.mapping_worker import MappingWorker
+from mgslam.pipeline.mesh_stage import run_mesh_stage
 from mgslam.pipeline.messages import NewKeyframe, PosesUpdated
 from mgslam.pipeline.progress import RunProgress
 from mgslam.pipeline.realtime_stats import RealtimeStats
@@ -125,6 +126,7 @@ class SlamSystem:
             Stage("mapping", self._track_and_map, replayed=True),
             Stage("refinement", self._refine),
             Stage("outputs", self._final_outputs, needs_replay=True),
+            Stage("mesh", self._mesh),
         ]
         if evaluate is not None:
             stages.append(Stage("evaluation", evaluate))
@@ -243,6 +245,11 @@ class SlamSystem:
         self._summary, metrics = self._write_outputs(final=True)
         self._state.run_metrics = metrics
         self._state.complete = True
+
+    def _mesh(self) -> None:
+        """Stage ``mesh``: mesh.ply (and the TSDF baseline) from the final map (:mod:`.mesh_stage`)."""
+        if self.mapper is not None:
+            run_mesh_stage(self.run_dir, self.sequence.camera, self.config)
 
     def _on_interrupt(self) -> None:
         """Ctrl-C: partial outputs, and a checkpoint where the mapper has more than the saved one

@@ -128,6 +128,7 @@ def test_metrics_json_gets_the_evaluation_and_keeps_other_keys(exact_run):
         "trajectory_note",
         "rendering",
         "rendering_note",
+        "mesh",
         "elapsed_s",
         "sections",
     }
@@ -319,8 +320,8 @@ def test_a_further_section_is_one_evaluator_and_one_report_function(tmp_path, se
     from mgslam.eval import report, run_evaluation
 
     root = write_run(tmp_path / "run")
-    monkeypatch.setattr(run_evaluation, "SECTION_EVALUATORS", [lambda run, seq: _CountSection(len(seq))])
-    monkeypatch.setitem(report.SECTION_REPORTS, "view_count", lambda s: f"<h2>{s.title}: {s.n_views}</h2>")
+    monkeypatch.setattr(run_evaluation, "SECTION_EVALUATORS", [lambda run, seq, trajectory: _CountSection(len(seq))])
+    monkeypatch.setitem(report.SECTION_REPORTS, "view_count", lambda s, run, seq: f"<h2>{s.title}: {s.n_views}</h2>")
     evaluation = evaluate_run(root, sequence, localize_iters=0)
     stored = json.loads((root / "metrics.json").read_text())["evaluation"]
     assert stored["sections"] == ["view_count"] and stored["view_count"] == {"n_views": N_FRAMES}
