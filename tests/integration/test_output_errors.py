@@ -48,8 +48,8 @@ def test_a_failed_write_says_what_was_kept_and_what_is_missing(small_room, tmp_p
     assert main(["run", str(small_room), "--no-map", "--no-eval", "--out", str(out), "--no-progress"]) == 2
     assert _error_line(capsys) == (
         f"mgslam run: error: {out / 'keyframes.txt'}: cannot write (no space left on the device); kept in "
-        f"{out}: config.yaml, checkpoint.npz, trajectory.txt, tracking_states.txt; not written: keyframes.txt, "
-        "metrics.json; "
+        f"{out}: config.yaml, checkpoint.npz, trajectory.txt, tracking_states.txt; not written: "
+        "keyframes.txt, metrics.json; "
         "make room, then continue with --resume"
     )
     _check_complete(out)

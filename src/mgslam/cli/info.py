@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mgslam.cli.run import add_strict_argument
 from mgslam.cli.bag_options import add_bag_arguments, bag_options
+from mgslam.cli.run import add_strict_argument
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

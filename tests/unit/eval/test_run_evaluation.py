@@ -320,8 +320,10 @@ def test_a_further_section_is_one_evaluator_and_one_report_function(tmp_path, se
     from mgslam.eval import report, run_evaluation
 
     root = write_run(tmp_path / "run")
-    monkeypatch.setattr(run_evaluation, "SECTION_EVALUATORS", [lambda run, seq, trajectory: _CountSection(len(seq))])
-    monkeypatch.setitem(report.SECTION_REPORTS, "view_count", lambda s, run, seq: f"<h2>{s.title}: {s.n_views}</h2>")
+    evaluators = [lambda run, seq, trajectory: _CountSection(len(seq))]
+    monkeypatch.setattr(run_evaluation, "SECTION_EVALUATORS", evaluators)
+    section_report = lambda s, run, seq: f"<h2>{s.title}: {s.n_views}</h2>"  # noqa: E731
+    monkeypatch.setitem(report.SECTION_REPORTS, "view_count", section_report)
     evaluation = evaluate_run(root, sequence, localize_iters=0)
     stored = json.loads((root / "metrics.json").read_text())["evaluation"]
     assert stored["sections"] == ["view_count"] and stored["view_count"] == {"n_views": N_FRAMES}
