@@ -14,6 +14,7 @@ from mgslam.datasets import open_sequence
 from mgslam.errors import MgslamError
 from mgslam.eval.run_evaluation import evaluate_run
 from mgslam.eval.trajectory import evaluate_trajectory_files
+from mgslam.io.line_landmarks import read_line_landmarks
 from mgslam.io.ply_gaussians import read_gaussian_ply
 from mgslam.io.run_dir import RunDirectory
 from mgslam.io.trajectory import read_tum_trajectory
@@ -37,10 +38,13 @@ def test_tracking_only_run_writes_outputs_and_tracks_accurately(small_room, tmp_
         "metrics.json",
         "report.html",
         "log.txt",
+        "lines.txt",
     ):
         assert (out / name).is_file(), name
     stamps, _ = read_tum_trajectory(out / "trajectory.txt")
     assert len(stamps) == 40
+    lines = read_line_landmarks(out / "lines.txt")
+    assert len(lines) > 20 and lines.n_obs.min() >= 1
     evaluation = evaluate_trajectory_files(small_room / "groundtruth.txt", out / "trajectory.txt")
     assert evaluation.ate.stats.rmse < 0.02  # metres; the full-resolution presets reach < 1 cm
     printed = capsys.readouterr().out

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mgslam.io.line_landmarks import LineLandmarks, write_line_landmarks
 from mgslam.io.trajectory import format_tum_trajectory
 from mgslam.utils.atomic import atomic_write_text
 
@@ -18,8 +19,9 @@ class RunDirectory:
     """Paths and writers of ``runs/<name>/``.
 
     Files: ``config.yaml``, ``trajectory.txt`` (TUM, every frame), ``tracking_states.txt``,
-    ``keyframes.txt`` (TUM, every mapped frame), ``map.ply``, ``metrics.json``, ``log.txt``,
-    ``checkpoint/``.
+    ``keyframes.txt`` (TUM, every mapped frame), ``map.ply``, ``lines.txt`` (the tracker's 3D line
+    landmarks), ``structure.json`` and ``map_completed.ply`` (structure completion), ``metrics.json``,
+    ``log.txt``, ``checkpoint/``.
     """
 
     def __init__(self, root: str | Path) -> None:
@@ -32,6 +34,9 @@ class RunDirectory:
     tracking_states = property(lambda self: self.root / "tracking_states.txt")
     keyframes = property(lambda self: self.root / "keyframes.txt")
     map_ply = property(lambda self: self.root / "map.ply")
+    lines = property(lambda self: self.root / "lines.txt")
+    structure_json = property(lambda self: self.root / "structure.json")
+    map_completed_ply = property(lambda self: self.root / "map_completed.ply")
     metrics = property(lambda self: self.root / "metrics.json")
     report = property(lambda self: self.root / "report.html")
     log = property(lambda self: self.root / "log.txt")
@@ -53,6 +58,10 @@ class RunDirectory:
             self.keyframes,
             format_tum_trajectory(timestamps_s, world_from_cam, header="mgslam keyframes, camera-to-world"),
         )
+
+    def write_line_landmarks(self, lines: LineLandmarks) -> None:
+        """The tracker's 3D line landmarks (world frame), for structure completion."""
+        write_line_landmarks(self.lines, lines)
 
     def write_metrics(self, metrics: dict) -> None:
         """Merges ``metrics`` into metrics.json (keys already there and not given are kept)."""

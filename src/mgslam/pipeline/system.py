@@ -27,6 +27,7 @@ from mgslam.pipeline.mapping_worker import MappingWorker
 from mgslam.pipeline.messages import NewKeyframe, PosesUpdated
 from mgslam.pipeline.progress import RunProgress
 from mgslam.tracking import STATE_LOST, Tracker, TrackResult
+from mgslam.tracking.line_export import line_landmarks
 from mgslam.types import Frame
 from mgslam.utils.atomic import atomic_write_text
 from mgslam.utils.memory import peak_resident_bytes, resident_bytes
@@ -230,6 +231,7 @@ class SlamSystem:
     ) -> RunSummary:
         stamps, poses, states = self._trajectory()
         self.run_dir.write_trajectory(stamps, poses, states)
+        self.run_dir.write_line_landmarks(line_landmarks(self.tracker.map))
         keyframes = self.tracker.keyframes()
         mapped = [(kf.timestamp, kf.world_from_cam) for kf in keyframes]
         if self.mapping_frames is not None:

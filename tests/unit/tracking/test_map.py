@@ -106,3 +106,19 @@ def test_replace_landmark_moves_observations():
     assert a.point_lm[0] == -1 and b.point_lm[0] == -1
     assert world.table(LINE) is world.lines
     _check_counts(world)
+
+
+def test_line_landmarks_export_alive_segments_with_counts():
+    from mgslam.tracking.line_export import line_landmarks
+
+    world = Map()
+    a, b = _keyframe(world, 0), _keyframe(world, 0)
+    geometry = np.array([[0.0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 2, 0], [0, 0, 0, 0, 0, 3]])
+    descriptors = np.zeros((3, 32), np.uint8)
+    ids = world.lines.add(geometry, descriptors, a.id, np.arange(3), np.ones(3), np.zeros((3, 3)))
+    world.lines.link(int(ids[1]), b.id, 0)
+    world.lines.kill(int(ids[2]))
+    lines = line_landmarks(world)
+    np.testing.assert_allclose(lines.endpoints_in_world, geometry[:2].reshape(2, 2, 3))
+    np.testing.assert_array_equal(lines.n_obs, [1, 2])
+    np.testing.assert_allclose(lines.lengths_m, [1.0, 2.0])
