@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from mgslam.config.base import check, doc_field
 from mgslam.config.mapping import MAPPING_PRESETS, MappingConfig
+from mgslam.config.structure import StructureConfig
 from mgslam.config.tracking import TrackingConfig, tracking_preset
 from mgslam.errors import ConfigError
 
@@ -39,6 +40,9 @@ class SlamConfig:
     tracking: TrackingConfig = field(default_factory=TrackingConfig, metadata={"doc": "the tracker"})
     mapping: MappingConfig = field(
         default_factory=lambda: MAPPING_PRESETS["cpu"], metadata={"doc": "the Gaussian mapping backend"}
+    )
+    structure: StructureConfig = field(
+        default_factory=StructureConfig, metadata={"doc": "Manhattan calibration and structure completion"}
     )
 
     def __post_init__(self) -> None:

@@ -4,7 +4,8 @@ Layout (binary little endian, one ``vertex`` element, float32 unless noted): ``x
 metres), ``nx ny nz`` (zeros), ``f_dc_0..2`` (SH degree-0 colour coefficients,
 ``rgb = 0.5 + C0 * f_dc``), ``opacity`` (logit), ``scale_0..2`` (log of the standard deviations,
 metres), ``rot_0..3`` (quaternion **wxyz**, unnormalised), then the extras mgslam adds:
-``semantic_0..F-1`` (float32) and ``anchor_kf`` (int32, the keyframe each Gaussian is anchored to).
+``semantic_0..F-1`` (float32), ``anchor_kf`` (int32, the keyframe each Gaussian is anchored to) and,
+in ``map_completed.ply``, ``added`` (uchar, 1 for a Gaussian added by structure completion).
 3DGS viewers read properties by name and ignore the extras; ``write_gaussian_ply(..., extras=False)``
 writes the bare 3DGS set for viewers that expect exactly it.
 
@@ -57,6 +58,7 @@ class GaussianArrays:
         sh_dc: N×3 float32 SH degree-0 colour coefficients.
         semantics: N×F float32 semantic features, or ``None``.
         anchor_kf: N int32 anchor keyframe ids, or ``None``.
+        added: N bool, True for Gaussians added by structure completion, or ``None``.
     """
 
     means: np.ndarray
@@ -66,6 +68,7 @@ class GaussianArrays:
     sh_dc: np.ndarray
     semantics: np.ndarray | None = None
     anchor_kf: np.ndarray | None = None
+    added: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.means)
@@ -81,6 +84,8 @@ class GaussianArrays:
             raise ValueError(f"GaussianArrays.semantics must be {n}×F, got {self.semantics.shape}")
         if self.anchor_kf is not None and self.anchor_kf.shape != (n,):
             raise ValueError(f"GaussianArrays.anchor_kf must have shape ({n},), got {self.anchor_kf.shape}")
+        if self.added is not None and self.added.shape != (n,):
+            raise ValueError(f"GaussianArrays.added must have shape ({n},), got {self.added.shape}")
 
     def __len__(self) -> int:
         return len(self.means)
@@ -102,6 +107,8 @@ def _columns(arrays: GaussianArrays, extras: bool) -> list[tuple[str, str, np.nd
         cols += [(f"semantic_{i}", "float", arrays.semantics[:, i]) for i in range(arrays.semantics.shape[1])]
     if extras and arrays.anchor_kf is not None:
         cols.append(("anchor_kf", "int", arrays.anchor_kf))
+    if extras and arrays.added is not None:
+        cols.append(("added", "uchar", arrays.added.astype(np.uint8)))
     return cols
 
 
@@ -209,4 +216,5 @@ def read_gaussian_ply(path: str | Path) -> GaussianArrays:
         sh_dc=stack([f"f_dc_{i}" for i in range(3)]),
         semantics=stack([f"semantic_{i}" for i in range(n_semantic)]) if n_semantic else None,
         anchor_kf=np.asarray(table["anchor_kf"], dtype=np.int32).copy() if "anchor_kf" in table else None,
+        added=np.asarray(table["added"]) > 0 if "added" in table else None,
     )

@@ -1,0 +1,102 @@
+"""Floor, ceiling and walls of a calibrated map (axis-aligned planes in the Manhattan frame).
+
+Semantic path (the paper's): the Gaussians whose semantic channels decode to ``floor`` /
+``ceiling`` / ``wall`` define the planes (a plane sits at the median height of its class).
+Geometry path (beyond the paper, for data without labels): flat Gaussians whose normal lies
+within ``plane_normal_deg`` of an axis vote in a histogram of their coordinate along it; the
+floor is the strongest peak below every camera, the ceiling the strongest above every camera, and
+on each horizontal axis the strongest peak beyond each end of the camera path is a wall.
+A class with too few labelled Gaussians falls back to geometry, plane by plane.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mgslam.config.structure import StructureConfig
+from mgslam.io.structure_file import StructurePlane
+from mgslam.structure.frame import ManhattanGaussians
+from mgslam.types import SEMANTIC_CLASSES
+
+UP = 2
+
+
+def _peaks(values: np.ndarray, bin_m: float, min_count: float) -> list[tuple[float, int]]:
+    """``(offset, support)`` of the histogram peaks of ``values`` with at least ``min_count`` votes.
+
+    The histogram (bin ``bin_m``) is smoothed with a [1 2 1] / 4 kernel; a peak's offset is the mean
+    of the values within one bin of its centre, its support the number of values within two bins.
+    """
+    if len(values) == 0:
+        return []
+    lo = values.min() - 2 * bin_m
+    counts = np.bincount(((values - lo) / bin_m).astype(np.int64))
+    padded = np.pad(counts.astype(np.float64), 2)
+    smooth = (padded[1:-3] + 2 * padded[2:-2] + padded[3:-1]) / 4
+    left, right = np.pad(smooth, 1)[:-2], np.pad(smooth, 1)[2:]
+    out = []
+    for i in np.flatnonzero((smooth >= left) & (smooth > right)):
+        centre = lo + (i + 0.5) * bin_m
+        near = np.abs(values - centre) <= bin_m
+        support = int(np.sum(np.abs(values - centre) <= 2 * bin_m))
+        if support >= min_count and near.any():
+            out.append((float(values[near].mean()), support))
+    return out
+
+
+def _strongest(peaks: list[tuple[float, int]], keep) -> tuple[float, int] | None:
+    chosen = [p for p in peaks if keep(p[0])]
+    return max(chosen, key=lambda p: p[1]) if chosen else None
+
+
+def _axis_votes(gaussians: ManhattanGaussians, axis: int, config: StructureConfig) -> np.ndarray:
+    cos_min = np.cos(np.deg2rad(config.plane_normal_deg))
+    aligned = gaussians.flat & (np.abs(gaussians.normals[:, axis]) >= cos_min)
+    return gaussians.means_m[aligned, axis]
+
+
+def _semantic_plane(gaussians, kind: str, axis: int, config: StructureConfig) -> StructurePlane | None:
+    if gaussians.classes is None:
+        return None
+    members = gaussians.classes == SEMANTIC_CLASSES[kind]
+    if members.sum() < config.min_semantic_gaussians:
+        return None
+    offset = float(np.median(gaussians.means_m[members, axis]))
+    return StructurePlane(kind, axis, offset, int(members.sum()), "semantic")
+
+
+def find_planes(
+    gaussians: ManhattanGaussians, cameras_m: np.ndarray, config: StructureConfig, *, use_labels: bool = True
+) -> list[StructurePlane]:
+    """The floor, the ceiling and up to four walls that bound the room.
+
+    Args:
+        gaussians: the map in the Manhattan frame.
+        cameras_m: K×3 camera centres in the Manhattan frame.
+        use_labels: False forces the geometry path even when the map has semantic channels.
+    """
+    planes: list[StructurePlane] = []
+    lo_cam, hi_cam = cameras_m.min(axis=0), cameras_m.max(axis=0)
+    n_flat = max(int(gaussians.flat.sum()), 1)
+    min_count = config.min_plane_share * n_flat
+    source = gaussians if use_labels else None
+    up_peaks = None
+    for kind, keep in (("floor", lambda h: h < lo_cam[UP]), ("ceiling", lambda h: h > hi_cam[UP])):
+        plane = _semantic_plane(source, kind, UP, config) if source is not None else None
+        if plane is None:
+            up_peaks = (
+                up_peaks
+                if up_peaks is not None
+                else _peaks(_axis_votes(gaussians, UP, config), config.height_bin_m, min_count)
+            )
+            best = _strongest(up_peaks, keep)
+            plane = None if best is None else StructurePlane(kind, UP, best[0], best[1], "geometry")
+        if plane is not None:
+            planes.append(plane)
+    for axis in (0, 1):
+        peaks = _peaks(_axis_votes(gaussians, axis, config), config.height_bin_m, min_count)
+        for keep in (lambda x, a=axis: x < lo_cam[a], lambda x, a=axis: x > hi_cam[a]):
+            best = _strongest(peaks, keep)
+            if best is not None:
+                planes.append(StructurePlane("wall", axis, best[0], best[1], "geometry"))
+    return planes
