@@ -19,6 +19,7 @@ from mgslam.errors import MgslamError
 #: Subcommand modules, in the order ``mgslam --help`` lists them.
 COMMAND_MODULES = (
     "mgslam.cli.run",
+    "mgslam.cli.complete",
     "mgslam.cli.build_info",
     "mgslam.cli.eval",
     "mgslam.cli.info",

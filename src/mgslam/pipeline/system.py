@@ -26,6 +26,7 @@ from mgslam.pipeline.mapping_frames import MappingFrames
 from mgslam.pipeline.mapping_worker import MappingWorker
 from mgslam.pipeline.messages import NewKeyframe, PosesUpdated
 from mgslam.pipeline.progress import RunProgress
+from mgslam.pipeline.structure_stage import complete_run_or_warn
 from mgslam.tracking import STATE_LOST, Tracker, TrackResult
 from mgslam.tracking.line_export import line_landmarks
 from mgslam.types import Frame
@@ -129,7 +130,10 @@ class SlamSystem:
         finally:
             progress.close()
             self.tracker.close()
-        return self._write_outputs(worker, refine_stats, time.perf_counter() - start, skip, final=True)
+        summary = self._write_outputs(worker, refine_stats, time.perf_counter() - start, skip, final=True)
+        if self.mapper is not None:
+            complete_run_or_warn(self.run_dir, self.config.structure)
+        return summary
 
     def _restore(self, resume: bool) -> int:
         if not resume:

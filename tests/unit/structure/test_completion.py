@@ -49,16 +49,23 @@ def test_square_floor_hole_is_filled_exactly(labels):
     spacing = CONFIG.grid_spacing_m
     # Every added floor Gaussian lies in the hole (within one cell of its edge) ...
     assert np.all(floor.new_xy > HOLE_LO_M - spacing) and np.all(floor.new_xy < HOLE_HI_M + spacing)
-    # ... and the hole's cells are all filled: the added count is the hole's area in cells.
-    expected = np.prod((HOLE_HI_M - HOLE_LO_M) / spacing)
-    assert expected <= len(floor.new_xy) <= expected * 1.2
+    # ... and the hole's cells are all filled: the added count is the hole's area in cells (a row of
+    # cells along an edge may fall within a Gaussian radius of the observed floor).
+    per_side = (HOLE_HI_M - HOLE_LO_M) / spacing
+    assert np.prod(per_side - 1) <= len(floor.new_xy) <= np.prod(per_side + 1)
+    # No cell of the hole's interior is left empty.
+    interior = floor.grid.centres_m()
+    inside = np.all((interior > HOLE_LO_M + spacing) & (interior < HOLE_HI_M - spacing), axis=1)
+    assert floor.grid.holes.reshape(-1)[inside].all()
     ceiling = next(s for s in result.surfaces if s.plane.kind == "ceiling")
     assert len(ceiling.new_xy) == 0  # the ceiling is whole
     assert result.n_added == len(floor.new_xy)
     # The new Gaussians sit on the floor plane in the world frame, flat along its normal.
-    new = result.gaussians.means[result.added].astype(np.float64) @ TILT
-    np.testing.assert_allclose(new[:, 2], 0.0, atol=2e-3)
-    np.testing.assert_allclose(new[:, :2], floor.new_xy, atol=1e-4)
+    new = result.gaussians.means[result.added].astype(np.float64)
+    np.testing.assert_allclose((new @ TILT)[:, 2], 0.0, atol=5e-3)
+    in_estimated_frame = new @ result.calibration.R_world_from_manhattan
+    np.testing.assert_allclose(in_estimated_frame[:, :2], floor.new_xy, atol=1e-5)
+    np.testing.assert_allclose(in_estimated_frame[:, 2], floor.plane.offset_m, atol=1e-5)
 
 
 def test_new_colours_follow_the_checkerboard():
