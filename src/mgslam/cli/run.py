@@ -86,7 +86,32 @@ def evaluate_and_report(run_root: Path, sequence, config: SlamConfig) -> None:
 
     evaluation = evaluate_run(run_root, sequence, every=config.evaluate_every)
     print(format_run_evaluation(evaluation, run_root, sequence))
+    evaluate_completion(run_root, sequence)
     print(f"report: {write_report(run_root, evaluation, sequence)}")
+
+
+def evaluate_completion(run_root: Path, sequence) -> None:
+    """Structure-completion figures into metrics.json when the run was completed on a synthetic set."""
+    from mgslam.errors import MgslamError
+    from mgslam.eval.structure_completion import evaluate_structure
+    from mgslam.io.run_dir import RunDirectory
+
+    files = RunDirectory(run_root)
+    if not files.map_completed_ply.is_file() or not (sequence.path / "scene" / "mesh.ply").is_file():
+        return
+    try:
+        figures = evaluate_structure(run_root, sequence)
+    except MgslamError as exc:
+        logger.warning("structure completion not evaluated: %s", exc)
+        return
+    files.write_metrics({"structure_evaluation": figures.to_dict()})
+    b, a = figures.before, figures.after
+    print(
+        f"structure completion: floor {100 * b.floor_completion:.1f} -> {100 * a.floor_completion:.1f} %, "
+        f"ceiling {100 * b.ceiling_completion:.1f} -> {100 * a.ceiling_completion:.1f} %, "
+        f"precision {100 * b.precision:.1f} -> {100 * a.precision:.1f} %, "
+        f"axes {figures.axis_error_deg:.2f} deg"
+    )
 
 
 class _RunLog:

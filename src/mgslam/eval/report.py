@@ -37,6 +37,7 @@ from mgslam.eval.run_evaluation import (
     render_view,
     select_views,
 )
+from mgslam.eval.structure_report import structure_section
 from mgslam.eval.trajectory import ErrorStats, TrajectoryEvaluation
 from mgslam.io.run_dir import RunDirectory
 from mgslam.utils.atomic import atomic_write_text
@@ -461,6 +462,7 @@ def write_report(
             f"<pre>{html.escape(evaluation['protocol'])}</pre>",
             _trajectory_section(evaluation, trajectory),
             _rendering_section(evaluation, views),
+            structure_section(run_dir, metrics.get("structure_evaluation")),
             "</body>",
             "</html>",
         ]

@@ -54,6 +54,9 @@ class SynthConfig:
     )
     depth_scale: float = doc_field(5000.0, "depth PNG units per metre (TUM convention)")
     heldout_views: int = doc_field(8, "number of held-out views off the trajectory (noise-free)")
+    topdown_views: int = doc_field(
+        4, "held-out views looking straight down at floor the trajectory did not observe (heldout_topdown/)"
+    )
     texture_size_px: int = doc_field(1024, "side of each procedural texture (power of two)")
     shadows: bool = doc_field(True, "cast shadow rays towards the lights")
     blur_sigma_px: float = doc_field(
@@ -71,6 +74,7 @@ class SynthConfig:
         check(self.blur_sigma_px >= 0, name, "blur_sigma_px", "must be >= 0")
         check(self.depth_scale > 0, name, "depth_scale", "must be > 0")
         check(self.heldout_views >= 0, name, "heldout_views", "must be >= 0")
+        check(self.topdown_views >= 0, name, "topdown_views", "must be >= 0")
         size = self.texture_size_px
         check(size >= 64 and size & (size - 1) == 0, name, "texture_size_px", "must be a power of two >= 64")
         check(self.write_threads >= 0, name, "write_threads", "must be >= 0")

@@ -1,7 +1,9 @@
 """``synthesize``: build a preset scene, plan the camera path, render, add noise, write the data set.
 
 Random streams (all from ``config.seed``): ``[seed, 0]`` the scene, ``[seed, 1]`` the camera path,
-``[seed, 2]`` the held-out views, ``[seed, 3, i]`` the depth noise of frame i, so the output is
+``[seed, 2]`` the held-out views, ``[seed, 3, i]`` the depth noise of frame i,
+``[seed, 4]`` the held-out top-down floor views (``heldout_topdown/``, over floor the trajectory
+did not observe), so the output is
 byte-identical for a seed whatever the number of writer threads.
 """
 
@@ -29,6 +31,7 @@ from mgslam.datasets.synthetic.presets import PRESETS
 from mgslam.datasets.synthetic.raycast import Renderer, View
 from mgslam.datasets.synthetic.scene import Scene
 from mgslam.datasets.synthetic.stats import FloorGrid, SynthSummary, orb_keypoints
+from mgslam.datasets.synthetic.topdown import topdown_poses
 from mgslam.datasets.synthetic.writer import (
     commit_folder,
     make_frame_folders,
@@ -150,7 +153,11 @@ def _run_frames(
 
 
 def _select_heldout(
-    config: SynthConfig, free: FreeSpace, renderer: Renderer, trajectory: np.ndarray
+    config: SynthConfig,
+    free: FreeSpace,
+    renderer: Renderer,
+    trajectory: np.ndarray,
+    observed: ObservedSurface | None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Held-out poses off the trajectory (K×4×4, Manhattan frame) and the coverage of each (K).
 
@@ -161,8 +168,6 @@ def _select_heldout(
     rng = np.random.default_rng([config.seed, 2])
     if config.heldout_views == 0:
         return np.zeros((0, 4, 4)), np.zeros(0)
-    n = config.depth_noise
-    observed = ObservedSurface(renderer, trajectory, n.min_depth_m, n.max_depth_m)
     candidates, coverage = [], []
     for pose in heldout_candidates(free, trajectory, rng, 8 * config.heldout_views):
         depth = renderer.cast(pose)["t"]
@@ -311,7 +316,13 @@ def _generate(
     )
 
     with timer.stage("heldout"):
-        heldout, coverage = _select_heldout(config, free, renderer, path.manhattan_from_cam)
+        n = config.depth_noise
+        observed = (
+            ObservedSurface(renderer, path.manhattan_from_cam, n.min_depth_m, n.max_depth_m)
+            if config.heldout_views or config.topdown_views
+            else None
+        )
+        heldout, coverage = _select_heldout(config, free, renderer, path.manhattan_from_cam, observed)
         if len(heldout) < config.heldout_views:
             logger.warning(
                 "only %d of %d held-out views found off the trajectory", len(heldout), config.heldout_views
@@ -321,6 +332,17 @@ def _generate(
             make_frame_folders(heldout_folder)
             heldout_job = _FrameJob(config, scene, renderer, grid, heldout_folder)
             _run_frames(heldout_job, heldout, False, False, config.write_threads, None, StageTimer())
+    with timer.stage("topdown"):
+        topdown, topdown_coverage = topdown_poses(
+            scene, free, observed, np.random.default_rng([config.seed, 4]), config.topdown_views
+        )
+        if len(topdown) < config.topdown_views:
+            logger.warning("only %d of %d top-down views over unseen floor found", len(topdown),
+                           config.topdown_views)
+        if len(topdown):
+            make_frame_folders(staging / "heldout_topdown")
+            topdown_job = _FrameJob(config, scene, renderer, grid, staging / "heldout_topdown")
+            _run_frames(topdown_job, topdown, False, False, config.write_threads, None, StageTimer())
     summary = _summary(config, scene, path.length_m, grid, results, coverage)
     with timer.stage("files"):
         title = f"synthetic {config.preset} seed {config.seed} (mgslam synth)"
@@ -340,6 +362,16 @@ def _generate(
                 _world(scene, heldout),
                 f"{title} held-out views",
                 readme,
+            )
+        if len(topdown):
+            write_sequence_metadata(
+                staging / "heldout_topdown",
+                camera,
+                config.depth_scale,
+                np.arange(len(topdown)) / config.fps,
+                _world(scene, topdown),
+                f"{title} held-out top-down floor views",
+                _readme(config, scene, camera, len(topdown), topdown_coverage),
             )
         _write_scene_files(staging / "scene", config, scene, summary)
     return summary

@@ -194,7 +194,13 @@ def partial(rng: np.random.Generator, size: int) -> Scene:
         (main.lo_m[0], main.lo_m[1]),
         (main.lo_m[0] + 0.45 * (main.hi_m[0] - main.lo_m[0]), main.hi_m[1]),
     )
-    tour = Tour((RoomStop(0, 5, region_m=region, yaw_deg=(110.0, 250.0)),), pitch_deg=(-32.0, -10.0))
+    # Eye height, pitched 5-20 deg down: the far (east) floor and most of the floor near the camera
+    # stay unseen (structure completion's test case, >= 50 % of the floor).
+    tour = Tour(
+        (RoomStop(0, 5, region_m=region, yaw_deg=(110.0, 250.0)),),
+        pitch_deg=(-20.0, -5.0),
+        height_m=(1.45, 1.7),
+    )
     return _finish(asm, "partial", rooms, doors, footprints, rng, tour, 300, size)
 
 

@@ -1,0 +1,53 @@
+"""Structure-completion figures: mesh sampling, axis error, completion / precision on known maps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from mgslam.eval.structure_completion import THRESHOLD_M, _figures, axis_error_deg, sample_mesh
+from mgslam.io.ply_gaussians import GaussianArrays
+from mgslam.types import SEMANTIC_CLASSES
+
+
+def _gaussians(means: np.ndarray) -> GaussianArrays:
+    n = len(means)
+    return GaussianArrays(
+        means=means.astype(np.float32),
+        log_scales=np.full((n, 3), -4.0, np.float32),
+        quats_xyzw=np.tile([0, 0, 0, 1.0], (n, 1)).astype(np.float32),
+        opacity_logits=np.full(n, 2.0, np.float32),
+        sh_dc=np.zeros((n, 3), np.float32),
+    )
+
+
+def test_mesh_samples_are_area_uniform_and_on_the_faces():
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [3, 0, 0], [3, 3, 0], [0, 3, 0]], float)
+    triangles = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])  # unit square, and a 4.5 m² triangle
+    points, faces = sample_mesh(vertices, triangles, 20000, np.random.default_rng(0))
+    assert np.mean(faces == 2) == pytest.approx(4.5 / 5.5, abs=0.01)
+    square = points[faces < 2]
+    assert square.min() >= 0 and square[:, :2].max() <= 1 and np.abs(points[:, 2]).max() == 0
+    assert np.mean(square[:, 0] < 0.5) == pytest.approx(0.5, abs=0.02)
+
+
+def test_axis_error_is_the_angle_to_the_nearest_axis_whatever_the_order_and_sign():
+    truth = Rotation.from_euler("z", 30, degrees=True).as_matrix()
+    estimate = truth[:, [1, 2, 0]] * np.array([-1, 1, -1]) @ np.eye(3)
+    assert axis_error_deg(estimate, truth) == pytest.approx(0.0, abs=1e-6)
+    tilted = Rotation.from_euler("x", 1.5, degrees=True).as_matrix() @ truth
+    assert axis_error_deg(tilted, truth) == pytest.approx(1.5, abs=1e-6)
+
+
+def test_completion_and_precision_of_half_a_floor():
+    rng = np.random.default_rng(0)
+    samples = np.column_stack([rng.uniform(0, 2, 4000), rng.uniform(0, 1, 4000), np.zeros(4000)])
+    labels = np.full(4000, SEMANTIC_CLASSES["floor"], np.uint8)
+    grid = np.stack(np.meshgrid(np.arange(0, 1, 0.02), np.arange(0, 1, 0.02)), -1).reshape(-1, 2)
+    half = np.column_stack([grid, np.zeros(len(grid))])
+    outlier = np.array([[0.5, 0.5, 1.0]])  # 1 m above the floor
+    figures = _figures(_gaussians(np.vstack([half, outlier])), samples, labels)
+    assert figures.floor_completion == pytest.approx(0.5 + THRESHOLD_M / 2, abs=0.03)
+    assert figures.precision == pytest.approx(len(half) / (len(half) + 1))
+    assert figures.accuracy_cm < 1.5 + 100 / len(half)
