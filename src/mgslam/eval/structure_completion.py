@@ -5,6 +5,8 @@ All distances are measured in the run's world frame after the trajectory's SE(3)
 
 - completion ratio of the floor / ceiling: share of ``N_SAMPLES`` area-uniform samples of the true
   floor (ceiling) faces within ``THRESHOLD_M`` of a Gaussian centre of opacity >= ``MIN_OPACITY``;
+  ``_visited``: the same over the rooms the ground-truth trajectory enters (a room behind a door
+  the camera never looked through cannot be completed);
 - precision: share of those Gaussians within ``THRESHOLD_M`` of a sample of any true surface;
 - accuracy / completion (NICE-SLAM, cm): mean distance Gaussians → true samples / samples → Gaussians;
 - Manhattan axis error (deg): the largest angle between a true axis and its nearest estimated axis
@@ -52,6 +54,8 @@ class SurfaceFigures:
 
     floor_completion: float
     ceiling_completion: float
+    floor_completion_visited: float
+    ceiling_completion_visited: float
     precision: float
     accuracy_cm: float
     completion_cm: float
@@ -70,6 +74,7 @@ class StructureEvaluation:
     topdown_psnr_before_db: float | None
     topdown_psnr_after_db: float | None
     n_topdown_views: int
+    visited_rooms: tuple[str, ...]
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -95,20 +100,26 @@ def axis_error_deg(R_est: np.ndarray, R_true: np.ndarray) -> float:
     return float(np.rad2deg(np.arccos(np.clip(cosines.min(), -1.0, 1.0))))
 
 
-def _figures(gaussians: GaussianArrays, samples: np.ndarray, labels: np.ndarray) -> SurfaceFigures:
+def _figures(
+    gaussians: GaussianArrays, samples: np.ndarray, labels: np.ndarray, visited: np.ndarray | None = None
+) -> SurfaceFigures:
     opacity = 1 / (1 + np.exp(-gaussians.opacity_logits.astype(np.float64)))
     centres = gaussians.means[opacity >= MIN_OPACITY].astype(np.float64)
     to_map, _ = cKDTree(centres).query(samples, distance_upper_bound=1.0)
     to_truth, _ = cKDTree(samples).query(centres, distance_upper_bound=1.0)
     to_map, to_truth = np.minimum(to_map, 1.0), np.minimum(to_truth, 1.0)
 
-    def ratio(kind: str) -> float:
-        chosen = labels == SEMANTIC_CLASSES[kind]
+    visited = np.ones(len(samples), bool) if visited is None else visited
+
+    def ratio(kind: str, where: np.ndarray | bool = True) -> float:
+        chosen = (labels == SEMANTIC_CLASSES[kind]) & where
         return float(np.mean(to_map[chosen] < THRESHOLD_M)) if chosen.any() else float("nan")
 
     return SurfaceFigures(
         floor_completion=ratio("floor"),
         ceiling_completion=ratio("ceiling"),
+        floor_completion_visited=ratio("floor", visited),
+        ceiling_completion_visited=ratio("ceiling", visited),
         precision=float(np.mean(to_truth < THRESHOLD_M)),
         accuracy_cm=100 * float(to_truth.mean()),
         completion_cm=100 * float(to_map.mean()),
@@ -116,13 +127,14 @@ def _figures(gaussians: GaussianArrays, samples: np.ndarray, labels: np.ndarray)
     )
 
 
-def _outside_rooms(points_m: np.ndarray, rooms: list[dict]) -> int:
+def _in_rooms(points_m: np.ndarray, rooms: list[dict], margin_m: float) -> np.ndarray:
+    """N bool: Manhattan points inside one of the rooms' boxes grown by ``margin_m``."""
     inside = np.zeros(len(points_m), bool)
     for room in rooms:
-        lo = np.array([*room["lo_m"], 0.0]) - THRESHOLD_M
-        hi = np.array([*room["hi_m"], room["height_m"]]) + THRESHOLD_M
+        lo = np.array([*room["lo_m"], 0.0]) - margin_m
+        hi = np.array([*room["hi_m"], room["height_m"]]) + margin_m
         inside |= np.all((points_m >= lo) & (points_m <= hi), axis=1)
-    return int((~inside).sum())
+    return inside
 
 
 def _topdown_psnr(run_dir: Path, views: Sequence, est_from_gt: np.ndarray, background) -> tuple[list, list]:
@@ -160,17 +172,21 @@ def evaluate_structure(run_dir: str | Path, sequence: Sequence) -> StructureEval
         raise EvaluationError(note)
     est_from_gt = est_from_gt_alignment(trajectory)
     vertices, triangles, face_labels, _ = read_labelled_mesh_ply(mesh_path)
-    samples, faces = sample_mesh(vertices, triangles, N_SAMPLES, np.random.default_rng(0))
-    samples = samples @ est_from_gt[:3, :3].T + est_from_gt[:3, 3]
+    manhattan = json.loads(manhattan_path.read_text(encoding="utf-8"))
+    gt_samples, faces = sample_mesh(vertices, triangles, N_SAMPLES, np.random.default_rng(0))
+    samples = gt_samples @ est_from_gt[:3, :3].T + est_from_gt[:3, 3]
     labels = face_labels[faces]
+    world_from_manhattan = np.asarray(manhattan["world_from_manhattan"], np.float64)
+    gt_cameras_m = sequence.ground_truth()[1][:, :3, 3] @ world_from_manhattan
+    visited_rooms = [r for r in manhattan["rooms"] if _in_rooms(gt_cameras_m, [r], 0.0).any()]
+    visited = _in_rooms(gt_samples @ world_from_manhattan, visited_rooms, THRESHOLD_M)
     before_map, after_map = read_gaussian_ply(files.map_ply), read_gaussian_ply(files.map_completed_ply)
     structure = read_structure(files.structure_json)
-    manhattan = json.loads(manhattan_path.read_text(encoding="utf-8"))
     R_true = est_from_gt[:3, :3] @ np.asarray(manhattan["world_from_manhattan"], np.float64)
     added = after_map.added if after_map.added is not None else np.zeros(len(after_map), bool)
     gt_from_est = np.linalg.inv(est_from_gt)
     added_gt = after_map.means[added].astype(np.float64) @ gt_from_est[:3, :3].T + gt_from_est[:3, 3]
-    added_manhattan = added_gt @ np.asarray(manhattan["world_from_manhattan"], np.float64)
+    added_manhattan = added_gt @ world_from_manhattan
     topdown = sequence.path / "heldout_topdown"
     psnr_before = psnr_after = None
     n_views = 0
@@ -180,12 +196,13 @@ def evaluate_structure(run_dir: str | Path, sequence: Sequence) -> StructureEval
         n_views = len(before)
         psnr_before, psnr_after = float(np.mean(before)), float(np.mean(after))
     return StructureEvaluation(
-        before=_figures(before_map, samples, labels),
-        after=_figures(after_map, samples, labels),
+        before=_figures(before_map, samples, labels, visited),
+        after=_figures(after_map, samples, labels, visited),
         axis_error_deg=axis_error_deg(structure.R_world_from_manhattan, R_true),
         n_added=int(added.sum()),
-        n_added_outside_room=_outside_rooms(added_manhattan, manhattan["rooms"]),
+        n_added_outside_room=int((~_in_rooms(added_manhattan, manhattan["rooms"], THRESHOLD_M)).sum()),
         topdown_psnr_before_db=psnr_before,
         topdown_psnr_after_db=psnr_after,
         n_topdown_views=n_views,
+        visited_rooms=tuple(r["name"] for r in visited_rooms),
     )
