@@ -34,6 +34,7 @@ from mgslam.io.line_landmarks import read_line_landmarks
 from mgslam.io.ply_gaussians import GaussianArrays
 from mgslam.io.run_dir import RunDirectory
 from mgslam.pipeline.structure_stage import complete_run
+from mgslam.structure import StructureError
 from mgslam.structure.calibration import calibrate
 
 REPO = Path(__file__).resolve().parents[1]
@@ -98,9 +99,13 @@ def _pct(value: float) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, help="an existing run of the partial preset")
+    parser.add_argument(
+        "--data", type=Path, help="the data set of --run (default: the cached partial preset)"
+    )
+    parser.add_argument("--out", type=Path, default=RESULTS, help="results JSON")
     parser.add_argument("--no-icl", action="store_true")
     args = parser.parse_args()
-    data = cached_synthetic("partial")
+    data = args.data or cached_synthetic("partial")
     run = args.run or ensure_run(data, CACHE / "runs" / "partial")
     sequence = open_sequence(data)
     load_before = os.getloadavg()
@@ -114,7 +119,12 @@ def main() -> None:
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         for i, (name, (config, labels)) in enumerate(variants.items()):
-            folder, result, wall_s, colour_s = complete_copy(run, Path(tmp), f"v{i}", config, labels)
+            try:
+                folder, result, wall_s, colour_s = complete_copy(run, Path(tmp), f"v{i}", config, labels)
+            except StructureError as exc:
+                print(f"{name}: {exc}")
+                rows[name] = {"failed": str(exc)}
+                continue
             figures = evaluate_structure(folder, sequence)
             rows[name] = {
                 "figures": figures.to_dict(),
@@ -134,6 +144,9 @@ def main() -> None:
         f"{'added':>7s} {'outside':>7s} {'top-down dB':>13s} {'stage s':>8s} {'colour s':>9s} {'/knn':>6s}"
     )
     for name, row in rows.items():
+        if "failed" in row:
+            print(f"{name:18s} failed: {row['failed']}")
+            continue
         f = row["figures"]
         b, a = f["before"], f["after"]
         print(
@@ -145,7 +158,8 @@ def main() -> None:
             f"{f['topdown_psnr_after_db'] or float('nan'):5.2f} {row['stage_s']:8.1f} {row['colour_s']:9.1f} "
             f"{row['colour_s'] / knn_s if knn_s > 0 else float('nan'):6.1f}"
         )
-    default, geometry = rows["patch (default)"]["figures"], rows["geometry path"]["figures"]
+    default = rows["patch (default)"]["figures"]
+    geometry = rows["geometry path"].get("figures")
     d_b, d_a = default["before"], default["after"]
     targets = [
         ("floor completion >= 98 %", _pct(d_a["floor_completion"]), d_a["floor_completion"] >= 0.98),
@@ -184,7 +198,7 @@ def main() -> None:
         gain = default["topdown_psnr_after_db"] - default["topdown_psnr_before_db"]
         targets.append(("top-down PSNR +6 dB", f"{gain:+.2f} dB", gain >= 6))
     for key in ("floor_completion", "ceiling_completion"):
-        gap = abs(geometry["after"][key] - d_a[key])
+        gap = abs(geometry["after"][key] - d_a[key]) if geometry else float("nan")
         targets.append((f"geometry path {key} within 2 points", f"{100 * gap:.2f} points", gap <= 0.02))
     stage_s = rows["patch (default)"]["stage_s"]
     targets.append(
@@ -197,9 +211,10 @@ def main() -> None:
     print()
     for label, value, ok in targets:
         print(f"{label:40s} {value:>28s}  {'met' if ok else 'NOT MET'}")
+    command = "benchmarks/structure.py" + (f" --run {args.run} --data {args.data}" if args.run else "")
     write_results(
-        RESULTS,
-        "benchmarks/structure.py",
+        args.out,
+        command,
         load_before,
         {
             "data": str(data),

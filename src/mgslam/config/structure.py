@@ -39,7 +39,7 @@ class StructureConfig:
     )
     height_bin_m: float = doc_field(0.02, "bin width of the height histograms that find the planes")
     min_plane_share: float = doc_field(
-        0.02, "geometry path: a plane needs this share of the flat Gaussians (floor, ceiling, each wall)"
+        0.02, "geometry path: a plane needs this share of the flat Gaussians facing its axis"
     )
     min_semantic_gaussians: int = doc_field(
         200, "semantic path: a class with fewer Gaussians than this falls back to geometry"

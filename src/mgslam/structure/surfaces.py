@@ -55,6 +55,13 @@ def _axis_votes(gaussians: ManhattanGaussians, axis: int, config: StructureConfi
     return gaussians.means_m[aligned, axis]
 
 
+def _axis_peaks(gaussians: ManhattanGaussians, axis: int, config: StructureConfig) -> list[tuple[float, int]]:
+    """Peaks of the coordinate along ``axis`` of the flat Gaussians facing it, each with at least
+    ``min_plane_share`` of those votes."""
+    votes = _axis_votes(gaussians, axis, config)
+    return _peaks(votes, config.height_bin_m, config.min_plane_share * max(len(votes), 1))
+
+
 def _semantic_plane(gaussians, kind: str, axis: int, config: StructureConfig) -> StructurePlane | None:
     if gaussians.classes is None:
         return None
@@ -77,24 +84,17 @@ def find_planes(
     """
     planes: list[StructurePlane] = []
     lo_cam, hi_cam = cameras_m.min(axis=0), cameras_m.max(axis=0)
-    n_flat = max(int(gaussians.flat.sum()), 1)
-    min_count = config.min_plane_share * n_flat
     source = gaussians if use_labels else None
-    up_peaks = None
+    up_peaks = _axis_peaks(gaussians, UP, config)
     for kind, keep in (("floor", lambda h: h < lo_cam[UP]), ("ceiling", lambda h: h > hi_cam[UP])):
         plane = _semantic_plane(source, kind, UP, config) if source is not None else None
         if plane is None:
-            up_peaks = (
-                up_peaks
-                if up_peaks is not None
-                else _peaks(_axis_votes(gaussians, UP, config), config.height_bin_m, min_count)
-            )
             best = _strongest(up_peaks, keep)
             plane = None if best is None else StructurePlane(kind, UP, best[0], best[1], "geometry")
         if plane is not None:
             planes.append(plane)
     for axis in (0, 1):
-        peaks = _peaks(_axis_votes(gaussians, axis, config), config.height_bin_m, min_count)
+        peaks = _axis_peaks(gaussians, axis, config)
         for keep in (lambda x, a=axis: x < lo_cam[a], lambda x, a=axis: x > hi_cam[a]):
             best = _strongest(peaks, keep)
             if best is not None:
