@@ -66,7 +66,7 @@ class StructureConfig:
     pointnet_epochs: int = doc_field(25, "paper n_e: PointNet++ training epochs per surface")
     pointnet_batch: int = doc_field(10000, "paper b_G: Gaussians per PointNet++ training batch")
     pointnet_budget_s: float = doc_field(
-        30.0, "PointNet++ training stops after this many CPU seconds per surface"
+        30.0, "PointNet++ training stops at the first step past this many seconds (wall) per surface"
     )
     patch_size_px: int = doc_field(9, "patch: side of the texture patches (grid cells)")
     seed: int = doc_field(0, "seed of k-means, PointNet++ and the patch search")

@@ -6,8 +6,8 @@ feature-propagation levels (inverse-distance interpolation of the coarse feature
 points, skip connections, MLPs), then a per-point head with a sigmoid RGB output. It is trained
 per surface on the observed Gaussians (in-plane positions normalised to the surface's boundary →
 their colours, L1 loss, Adam), in random batches of ``batch`` Gaussians for ``epochs`` passes
-(paper: 1e4, 25), stopping early when ``budget_s`` CPU seconds are spent. Prediction runs the new
-positions through the network in sets of the same size, half new positions and half observed ones
+(paper: 1e4, 25), stopping at the first step past ``budget_s`` seconds of wall time. Prediction
+runs the new positions through the network in sets of the same size, half new positions and half observed ones
 (so the point sets look like the training sets), and keeps the new positions' outputs.
 """
 
@@ -119,7 +119,7 @@ def pointnet_colours(
     xy, rgb = normalise(observed_xy), torch.as_tensor(observed_rgb, dtype=torch.float32)
     model = PointNet2Colour()
     optimiser = torch.optim.Adam(model.parameters(), lr=1e-3)
-    start, steps, done, loss = time.process_time(), 0, 0, torch.zeros(())
+    start, steps, done, loss = time.perf_counter(), 0, 0, torch.zeros(())
     for _epoch in range(epochs):
         order = torch.randperm(len(xy), generator=generator)
         for first in range(0, len(xy), batch):
@@ -129,10 +129,13 @@ def pointnet_colours(
             loss.backward()
             optimiser.step()
             steps += 1
-        done += 1
-        if time.process_time() - start > budget_s:
-            break
-    train_s = time.process_time() - start
+            if time.perf_counter() - start > budget_s:
+                break
+        else:
+            done += 1
+            continue
+        break
+    train_s = time.perf_counter() - start
     out = np.zeros((len(query_xy), 3))
     half = max(batch // 2, 1)
     with torch.no_grad():

@@ -3,9 +3,10 @@
 Semantic path (the paper's): the Gaussians whose semantic channels decode to ``floor`` /
 ``ceiling`` / ``wall`` define the planes (a plane sits at the median height of its class).
 Geometry path (beyond the paper, for data without labels): flat Gaussians whose normal lies
-within ``plane_normal_deg`` of an axis vote in a histogram of their coordinate along it; the
-floor is the strongest peak below every camera, the ceiling the strongest above every camera, and
-on each horizontal axis the strongest peak beyond each end of the camera path is a wall.
+within ``plane_normal_deg`` of an axis vote in a histogram of their coordinate along it; peaks
+with ``min_plane_share`` of the votes are planes. The floor is the lowest of them below every
+camera (table tops and seats are higher), the ceiling the highest above every camera, and on each
+horizontal axis the strongest peak beyond each end of the camera path is a wall.
 A class with too few labelled Gaussians falls back to geometry, plane by plane.
 """
 
@@ -49,6 +50,11 @@ def _strongest(peaks: list[tuple[float, int]], keep) -> tuple[float, int] | None
     return max(chosen, key=lambda p: p[1]) if chosen else None
 
 
+def _outermost(peaks: list[tuple[float, int]], keep, lowest: bool) -> tuple[float, int] | None:
+    chosen = [p for p in peaks if keep(p[0])]
+    return (min if lowest else max)(chosen, key=lambda p: p[0]) if chosen else None
+
+
 def _axis_votes(gaussians: ManhattanGaussians, axis: int, config: StructureConfig) -> np.ndarray:
     cos_min = np.cos(np.deg2rad(config.plane_normal_deg))
     aligned = gaussians.flat & (np.abs(gaussians.normals[:, axis]) >= cos_min)
@@ -89,7 +95,7 @@ def find_planes(
     for kind, keep in (("floor", lambda h: h < lo_cam[UP]), ("ceiling", lambda h: h > hi_cam[UP])):
         plane = _semantic_plane(source, kind, UP, config) if source is not None else None
         if plane is None:
-            best = _strongest(up_peaks, keep)
+            best = _outermost(up_peaks, keep, lowest=kind == "floor")
             plane = None if best is None else StructurePlane(kind, UP, best[0], best[1], "geometry")
         if plane is not None:
             planes.append(plane)

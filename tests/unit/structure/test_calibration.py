@@ -54,7 +54,7 @@ def test_tilted_room_is_calibrated_back_to_axis():
 def test_short_lines_fall_back_to_flat_gaussian_normals():
     lines = room_lines(TILT)
     short = LineLandmarks(
-        [*lines.endpoints_in_world[:, :1].repeat(2, axis=1), [0, 0, 0], [0.01, 0, 0]], lines.n_obs
+        lines.endpoints_in_world[:, :1].repeat(2, axis=1) + np.array([[0, 0, 0], [0.01, 0, 0]]), lines.n_obs
     )
     calib = calibrate(short, room_map(TILT), room_cameras(TILT), StructureConfig())
     assert calib.source == "gaussian_normals"

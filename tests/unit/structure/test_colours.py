@@ -69,6 +69,15 @@ def test_pointnet_learns_a_two_colour_split():
     xy = rng.uniform(0, 2, (1200, 2))
     rgb = np.where(xy[:, :1] < 1.0, [0.9, 0.1, 0.1], [0.1, 0.1, 0.9])
     query = np.array([[0.3, 1.0], [1.7, 1.0]])
-    out, stats = pointnet_colours(xy, rgb, query, epochs=30, batch=400, budget_s=30.0, seed=0)
+    out, stats = pointnet_colours(xy, rgb, query, epochs=30, batch=400, budget_s=600.0, seed=0)
     assert stats["steps"] > 0 and stats["final_l1"] < 0.1
     assert out[0, 0] > 0.6 and out[1, 2] > 0.6
+
+
+def test_pointnet_stops_at_its_time_budget():
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 1, (900, 2))
+    _, stats = pointnet_colours(
+        xy, np.full((900, 3), 0.5), xy[:5], epochs=25, batch=300, budget_s=1e-9, seed=0
+    )
+    assert stats["steps"] == 1 and stats["epochs"] == 0

@@ -182,7 +182,8 @@ def textureless(rng: np.random.Generator, size: int) -> Scene:
 
 
 def partial(rng: np.random.Generator, size: int) -> Scene:
-    """A long room scanned only from its west end, looking west: the east floor is never seen."""
+    """A long room scanned from its middle at eye height, pitched 5-20 deg down: the camera sees every
+    wall (and the lines along them) but not the floor around itself nor most of it behind furniture."""
     asm = SceneAssembler()
     rooms, doors = _room_and_study(
         asm, rng, size, plain=False, width_range=(6.8, 7.6), depth_range=(4.4, 5.0)
@@ -190,17 +191,9 @@ def partial(rng: np.random.Generator, size: int) -> Scene:
     mats = _furniture_materials(asm, rng, size, plain=False)
     footprints = _living_room(asm, rooms, doors, 0, rng, size, mats, n_pieces=8, posters=4)
     main = rooms[0]
-    region = (
-        (main.lo_m[0], main.lo_m[1]),
-        (main.lo_m[0] + 0.45 * (main.hi_m[0] - main.lo_m[0]), main.hi_m[1]),
-    )
-    # Eye height, pitched 5-20 deg down: the far (east) floor and most of the floor near the camera
-    # stay unseen (structure completion's test case, >= 50 % of the floor).
-    tour = Tour(
-        (RoomStop(0, 5, region_m=region, yaw_deg=(110.0, 250.0)),),
-        pitch_deg=(-20.0, -5.0),
-        height_m=(1.45, 1.7),
-    )
+    lo, hi = np.asarray(main.lo_m), np.asarray(main.hi_m)
+    region = (tuple(lo + [0.25, 0.2] * (hi - lo)), tuple(lo + [0.75, 0.8] * (hi - lo)))
+    tour = Tour((RoomStop(0, 6, region_m=region),), pitch_deg=(-12.0, -5.0), height_m=(1.5, 1.7))
     return _finish(asm, "partial", rooms, doors, footprints, rng, tour, 300, size)
 
 
