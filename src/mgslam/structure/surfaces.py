@@ -5,7 +5,8 @@ Semantic path (the paper's): the Gaussians whose semantic channels decode to ``f
 Geometry path (beyond the paper, for data without labels): flat Gaussians whose normal lies
 within ``plane_normal_deg`` of an axis vote in a histogram of their coordinate along it; peaks
 with ``min_plane_share`` of the votes are planes. The floor is the lowest of them below every
-camera (table tops and seats are higher), the ceiling the highest above every camera, and on each
+camera (table tops and seats are higher), the ceiling the highest above every camera, each only if
+almost no wall lies beyond it (else the room's plane was not seen), and on each
 horizontal axis the strongest peak beyond each end of the camera path is a wall.
 A class with too few labelled Gaussians falls back to geometry, plane by plane.
 """
@@ -20,6 +21,8 @@ from mgslam.structure.frame import ManhattanGaussians
 from mgslam.types import SEMANTIC_CLASSES
 
 UP = 2
+#: A floor / ceiling candidate with more of the wall Gaussians beyond it is furniture, not the room.
+WALL_OVERHANG_SHARE = 0.01
 
 
 def _peaks(values: np.ndarray, bin_m: float, min_count: float) -> list[tuple[float, int]]:
@@ -68,6 +71,18 @@ def _axis_peaks(gaussians: ManhattanGaussians, axis: int, config: StructureConfi
     return _peaks(votes, config.height_bin_m, config.min_plane_share * max(len(votes), 1))
 
 
+def _bounds_walls(height: float, wall_heights: np.ndarray, below: bool, config: StructureConfig) -> bool:
+    """True when at most ``WALL_OVERHANG_SHARE`` of the wall-facing flat Gaussians lie beyond the
+    horizontal plane at ``height`` (below a floor, above a ceiling): a shelf or cabinet top inside
+    the room has walls above it, a floor or ceiling does not."""
+    if len(wall_heights) == 0:
+        return True
+    beyond = (
+        wall_heights < height - config.plane_band_m if below else wall_heights > height + config.plane_band_m
+    )
+    return float(np.mean(beyond)) <= WALL_OVERHANG_SHARE
+
+
 def _semantic_plane(gaussians, kind: str, axis: int, config: StructureConfig) -> StructurePlane | None:
     if gaussians.classes is None:
         return None
@@ -92,10 +107,13 @@ def find_planes(
     lo_cam, hi_cam = cameras_m.min(axis=0), cameras_m.max(axis=0)
     source = gaussians if use_labels else None
     up_peaks = _axis_peaks(gaussians, UP, config)
+    wall_heights = gaussians.means_m[gaussians.flat & (np.abs(gaussians.normals[:, UP]) < 0.5), UP]
     for kind, keep in (("floor", lambda h: h < lo_cam[UP]), ("ceiling", lambda h: h > hi_cam[UP])):
         plane = _semantic_plane(source, kind, UP, config) if source is not None else None
         if plane is None:
             best = _outermost(up_peaks, keep, lowest=kind == "floor")
+            if best is not None and not _bounds_walls(best[0], wall_heights, kind == "floor", config):
+                best = None
             plane = None if best is None else StructurePlane(kind, UP, best[0], best[1], "geometry")
         if plane is not None:
             planes.append(plane)

@@ -131,3 +131,28 @@ def test_no_floor_is_an_error():
         setattr(gaussians, name, getattr(gaussians, name)[keep])
     with pytest.raises(StructureError, match="no floor"):
         complete_structure(gaussians, room_lines(TILT), room_cameras(TILT), CONFIG)
+
+
+def test_a_shelf_top_under_an_unseen_ceiling_is_not_taken_for_the_ceiling():
+    gaussians = room_map(TILT, labels=False)
+    up = (gaussians.means.astype(np.float64) @ TILT)[:, 2]
+    keep = up < HEIGHT_M - 0.05  # the ceiling was never seen
+    for name in ("means", "log_scales", "quats_xyzw", "opacity_logits", "sh_dc", "semantics", "anchor_kf"):
+        setattr(gaussians, name, getattr(gaussians, name)[keep])
+    xx, yy = np.meshgrid(np.arange(0.5, 2.5, 0.03), np.arange(0.2, 1.2, 0.03))
+    shelf = np.column_stack([xx.ravel(), yy.ravel(), np.full(xx.size, 1.9)]) @ TILT.T
+    n = len(shelf)
+    for name, extra in (
+        ("means", shelf.astype(np.float32)),
+        ("log_scales", gaussians.log_scales[:n]),
+        ("quats_xyzw", np.tile(gaussians.quats_xyzw[0], (n, 1))),  # the floor's orientation: flat, up
+        ("opacity_logits", gaussians.opacity_logits[:n]),
+        ("sh_dc", gaussians.sh_dc[:n]),
+        ("semantics", gaussians.semantics[:n]),
+        ("anchor_kf", gaussians.anchor_kf[:n]),
+    ):
+        setattr(gaussians, name, np.concatenate([getattr(gaussians, name), extra]))
+    result = complete_structure(gaussians, room_lines(TILT), room_cameras(TILT), CONFIG)
+    kinds = [p.kind for p in result.calibration.planes]
+    assert "ceiling" not in kinds and "floor" in kinds
+    assert all(s.plane.kind == "floor" for s in result.surfaces)

@@ -182,7 +182,7 @@ def textureless(rng: np.random.Generator, size: int) -> Scene:
 
 
 def partial(rng: np.random.Generator, size: int) -> Scene:
-    """A long room scanned from its middle at eye height, pitched 5-20 deg down: the camera sees every
+    """A long room scanned from its middle at eye height, pitched 5-12 deg down: the camera sees every
     wall (and the lines along them) but not the floor around itself nor most of it behind furniture."""
     asm = SceneAssembler()
     rooms, doors = _room_and_study(
