@@ -64,4 +64,6 @@ def complete_run_or_warn(run_dir: RunDirectory, config: StructureConfig) -> Comp
         return complete_run(run_dir, config)
     except MgslamError as exc:
         logger.warning("structure completion skipped: %s", exc)
-        return None
+    except Exception:  # a bug in the optional last stage must not cost the user the finished run
+        logger.warning("structure completion failed; the run's other outputs are complete", exc_info=True)
+    return None

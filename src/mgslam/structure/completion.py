@@ -132,11 +132,11 @@ def _complete_surface(
     )
     timings["density"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    holes = grid.holes
-    if len(members) and holes.any():
+    # A surface with no observed Gaussian left has no colours to continue: nothing is added to it.
+    holes = grid.holes if len(members) else np.zeros_like(grid.holes)
+    new_rgb, stats = np.zeros((0, 3)), {}
+    if holes.any():
         new_rgb, stats = surface_colours(config.colour_method, xy, rgb[members], grid, holes, config)
-    else:
-        new_rgb, stats = np.zeros((0, 3)), {}
     timings[f"colour_{config.colour_method}"] = time.perf_counter() - t0
     return SurfaceResult(
         plane,

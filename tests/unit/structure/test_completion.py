@@ -156,3 +156,15 @@ def test_a_shelf_top_under_an_unseen_ceiling_is_not_taken_for_the_ceiling():
     kinds = [p.kind for p in result.calibration.planes]
     assert "ceiling" not in kinds and "floor" in kinds
     assert all(s.plane.kind == "floor" for s in result.surfaces)
+
+
+def test_a_surface_without_observed_gaussians_gets_nothing():
+    from mgslam.structure.completion import _complete_surface
+    from mgslam.structure.frame import to_manhattan
+
+    gaussians = room_map(TILT)
+    m = to_manhattan(gaussians, TILT, CONFIG.flat_ratio)
+    rgb = np.full((len(gaussians), 3), 0.5)
+    nowhere = StructurePlane("floor", 2, -5.0, 0, "geometry")
+    surface = _complete_surface(m, rgb, nowhere, np.zeros(2), np.array([WIDTH_M, DEPTH_M]), CONFIG, False)
+    assert len(surface.new_xy) == 0 and len(surface.new_rgb) == 0
