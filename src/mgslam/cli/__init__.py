@@ -20,6 +20,7 @@ from mgslam.io.output_folder import WRITE_FAILURES
 #: Subcommand modules, in the order ``mgslam --help`` lists them.
 COMMAND_MODULES = (
     "mgslam.cli.run",
+    "mgslam.cli.complete",
     "mgslam.cli.build_info",
     "mgslam.cli.mesh",
     "mgslam.cli.eval",

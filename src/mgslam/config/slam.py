@@ -10,6 +10,7 @@ from mgslam.config.base import apply_diff, doc_field, validate_fields
 from mgslam.config.dataset import DatasetConfig
 from mgslam.config.mapping import MAPPING_PRESETS, MappingConfig
 from mgslam.config.mesh import MeshConfig
+from mgslam.config.structure import StructureConfig
 from mgslam.config.tracking import TrackingConfig, tracking_preset
 from mgslam.config.yaml_text import read_yaml_mapping
 from mgslam.errors import ConfigError
@@ -54,8 +55,10 @@ class SlamConfig:
     mapping: MappingConfig = field(
         default_factory=lambda: MAPPING_PRESETS["cpu"], metadata={"doc": "the Gaussian mapping backend"}
     )
+    structure: StructureConfig = field(
+        default_factory=StructureConfig, metadata={"doc": "Manhattan calibration and structure completion"}
+    )
     mesh: MeshConfig = field(default_factory=MeshConfig, metadata={"doc": "the mesh stage (mesh.ply)"})
-
     dataset: DatasetConfig = field(
         default_factory=DatasetConfig, metadata={"doc": "how the sequence is opened (--depth-scale)"}
     )

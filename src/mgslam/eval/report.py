@@ -43,6 +43,7 @@ from mgslam.eval.run_evaluation import (
     select_views,
 )
 from mgslam.eval.run_results import VIEW_GROUPS, RunEvaluation, ViewRecord, group_records
+from mgslam.eval.structure_report import structure_section
 from mgslam.eval.trajectory import ErrorStats, TrajectoryEvaluation
 from mgslam.io.run_dir import RunDirectory
 from mgslam.utils.atomic import atomic_write_text
@@ -474,6 +475,9 @@ def _mesh_section(section, run: RunFiles, sequence: Sequence) -> str:
 
 
 SECTION_REPORTS["mesh"] = _mesh_section
+SECTION_REPORTS["structure_completion"] = lambda section, run, sequence: structure_section(
+    run.root, None if section.figures is None else section.to_dict()
+)
 
 
 def write_report(

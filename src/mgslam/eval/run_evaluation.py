@@ -50,7 +50,7 @@ import torch
 import yaml
 
 from mgslam.datasets.base import Sequence
-from mgslam.errors import DatasetError, EvaluationError
+from mgslam.errors import DatasetError, EvaluationError, MgslamError
 from mgslam.eval.image import LPIPS_NOT_AVAILABLE, ImageMetrics, evaluate_view, format_rendering_table
 from mgslam.eval.lpips import find_lpips_weights
 from mgslam.eval.mesh_quality import MeshSection, evaluate_run_meshes
@@ -553,7 +553,25 @@ def _evaluate_meshes(
     return None if scores is None else MeshSection(scores)
 
 
-SECTION_EVALUATORS.append(_evaluate_meshes)
+def _evaluate_structure(
+    run: RunFiles, sequence: Sequence, trajectory: TrajectoryEvaluation | None
+) -> object | None:
+    """Structure-completion figures (:func:`mgslam.eval.structure_completion.evaluate_structure`)
+    when the run was completed; without a scene mesh the section holds no figures."""
+    from mgslam.eval.structure_completion import StructureSection, evaluate_structure  # imports this module
+
+    if not RunDirectory(run.root, create=False).map_completed_ply.is_file():
+        return None
+    if not (sequence.path / "scene" / "mesh.ply").is_file():
+        return StructureSection(None)
+    try:
+        return StructureSection(evaluate_structure(run.root, sequence))
+    except MgslamError as exc:
+        logger.warning("structure completion not evaluated: %s", exc)
+        return StructureSection(None)
+
+
+SECTION_EVALUATORS.extend([_evaluate_structure, _evaluate_meshes])
 
 
 def evaluate_run(

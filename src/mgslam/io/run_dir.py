@@ -25,6 +25,7 @@ import numpy as np
 
 from mgslam.errors import MgslamError
 from mgslam.io.checkpoint_file import CheckpointError, read_checkpoint
+from mgslam.io.line_landmarks import LineLandmarks, write_line_landmarks
 from mgslam.io.trajectory import format_tum_trajectory
 from mgslam.utils.atomic import FILE_MODE, atomic_write_text
 
@@ -37,6 +38,9 @@ RUN_FILE_NAMES = (
     "tracking_states.txt",
     "keyframes.txt",
     "map.ply",
+    "lines.txt",
+    "structure.json",
+    "map_completed.ply",
     "mesh.ply",
     "mesh_tsdf.ply",
     "metrics.json",
@@ -81,6 +85,9 @@ class RunDirectory:
     keyframes = property(lambda self: self.root / "keyframes.txt")
     map_ply = property(lambda self: self.root / "map.ply")
     mesh_ply = property(lambda self: self.root / "mesh.ply")
+    lines = property(lambda self: self.root / "lines.txt")
+    structure_json = property(lambda self: self.root / "structure.json")
+    map_completed_ply = property(lambda self: self.root / "map_completed.ply")
     metrics = property(lambda self: self.root / "metrics.json")
     report = property(lambda self: self.root / "report.html")
     log = property(lambda self: self.root / "log.txt")
@@ -199,6 +206,10 @@ class RunDirectory:
             self.keyframes,
             format_tum_trajectory(timestamps_s, world_from_cam, header="mgslam keyframes, camera-to-world"),
         )
+
+    def write_line_landmarks(self, lines: LineLandmarks) -> None:
+        """The tracker's 3D line landmarks (world frame), for structure completion."""
+        write_line_landmarks(self.lines, lines)
 
     def write_run_metrics(self, metrics: dict) -> None:
         """The run's own sections: replaces those given, drops the evaluation (and report.html),

@@ -6,9 +6,11 @@ A run is an ordered list of named :class:`Stage`\\ s (:meth:`mgslam.pipeline.sys
    ``checkpoint_every_keyframes`` keyframes (the mapper state and its message count);
 2. ``refinement``: the final refinement of the map; checkpointed when done;
 3. ``outputs``: trajectory.txt, keyframes.txt, map.ply, metrics.json; the run is then complete;
-4. ``mesh``: mesh.ply and the TSDF baseline mesh_tsdf.ply from the final map
-   (:mod:`mgslam.pipeline.mesh_stage`; a failure is a warning, the other outputs stay);
-5. ``evaluation`` (when asked for): metrics.json's evaluation and report.html.
+4. ``structure``: structure.json and map_completed.ply, the floor and ceiling completed
+   (:mod:`mgslam.pipeline.structure_stage`; a failure is a warning, the other outputs stay);
+5. ``mesh``: mesh.ply and the TSDF baseline mesh_tsdf.ply from the completed map, else the map
+   (:mod:`mgslam.pipeline.mesh_stage`; likewise);
+6. ``evaluation`` (when asked for): metrics.json's evaluation and report.html.
 
 After each stage its name is added to the checkpoint's ``stages_done`` (one atomic write, with the
 mapper state where the stage changed it). ``--resume`` runs the stages that are not done, in

@@ -32,7 +32,9 @@ from mgslam.pipeline.messages import NewKeyframe, PosesUpdated
 from mgslam.pipeline.progress import RunProgress
 from mgslam.pipeline.realtime_stats import RealtimeStats
 from mgslam.pipeline.stages import Stage, stages_to_run
+from mgslam.pipeline.structure_stage import complete_run_or_warn
 from mgslam.tracking import STATE_LOST, Tracker, TrackResult
+from mgslam.tracking.line_export import line_landmarks
 from mgslam.types import Frame
 from mgslam.utils.atomic import atomic_write_text
 from mgslam.utils.memory import peak_resident_bytes, resident_bytes
@@ -126,6 +128,7 @@ class SlamSystem:
             Stage("mapping", self._track_and_map, replayed=True),
             Stage("refinement", self._refine),
             Stage("outputs", self._final_outputs, needs_replay=True),
+            Stage("structure", self._structure),
             Stage("mesh", self._mesh),
         ]
         if evaluate is not None:
@@ -246,6 +249,12 @@ class SlamSystem:
         self._state.run_metrics = metrics
         self._state.complete = True
 
+    def _structure(self) -> None:
+        """Stage ``structure``: structure.json and map_completed.ply (:mod:`.structure_stage`; a
+        failure is a warning, the other outputs stay)."""
+        if self.mapper is not None:
+            complete_run_or_warn(self.run_dir, self.config.structure)
+
     def _mesh(self) -> None:
         """Stage ``mesh``: mesh.ply (and the TSDF baseline) from the final map (:mod:`.mesh_stage`)."""
         if self.mapper is not None:
@@ -359,6 +368,7 @@ class SlamSystem:
         worker = self._worker
         stamps, poses, states = self._trajectory()
         self.run_dir.write_trajectory(stamps, poses, states)
+        self.run_dir.write_line_landmarks(line_landmarks(self.tracker.map))
         keyframes = self.tracker.keyframes()
         mapped = [(kf.timestamp, kf.world_from_cam) for kf in keyframes]
         if self.mapping_frames is not None:
