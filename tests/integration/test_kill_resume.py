@@ -23,12 +23,14 @@ import pytest
 
 from mgslam.config import dump_yaml
 from mgslam.config.mapping import MappingConfig
+from mgslam.config.mesh import MeshConfig
 from mgslam.config.slam import SlamConfig
 from mgslam.datasets.synthetic import SynthConfig, synthesize
 
 REPO = Path(__file__).resolve().parents[2]
 COMPARED_FILES = ("trajectory.txt", "tracking_states.txt", "keyframes.txt", "map.ply")
 TINY_MAPPING = MappingConfig(resolution_scale=0.5, iters_per_keyframe=4, refine_iters=12, densify_every=0)
+TINY_MESH = MeshConfig(refine_iters=4, surface_points=20_000, poisson_depth=7, max_views=8)
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +40,9 @@ def scene(tmp_path_factory):
     data = root / "room"
     synthesize(SynthConfig(preset="room", seed=5, frames=24, width=160, height=120, heldout_views=0), data)
     config = root / "config.yaml"
-    tiny = SlamConfig(mapping=TINY_MAPPING, checkpoint_every_keyframes=2, evaluate_every=4)
+    tiny = SlamConfig(
+        mapping=TINY_MAPPING, mesh=TINY_MESH, checkpoint_every_keyframes=2, evaluate_every=4
+    )
     config.write_text(dump_yaml(tiny))
     return data, config
 
@@ -64,7 +68,11 @@ def reference(scene, tmp_path_factory):
     out = tmp_path_factory.mktemp("ref") / "run"
     done = _mgslam("none", 0, scene, out)
     assert done.returncode == 0, done.stderr
-    counts = dict(line.split(": ") for line in done.stderr.splitlines() if ": " in line)
+    counts = dict(
+        line.split(": ", 1)
+        for line in done.stderr.splitlines()
+        if line.startswith(("checkpoint writes: ", "frames tracked: "))
+    )
     return out, int(counts["checkpoint writes"]), int(counts["frames tracked"])
 
 

@@ -150,7 +150,7 @@ def test_ctrl_c_in_the_refinement_then_resume_refines_from_the_checkpoint_not_th
     assert part.read_metrics()["run"]["complete"] is False and part.map_ply.is_file()
     system = SlamSystem(sequence, _config(), part)
     system.run(resume=True, show_progress=False)
-    assert system.stages_run == ["mapping", "refinement", "outputs"]
+    assert system.stages_run == ["mapping", "refinement", "outputs", "structure", "mesh"]
     assert part.map_ply.read_bytes() == full.map_ply.read_bytes()
     assert part.read_metrics()["run"]["complete"] is True
     # And a resume of the complete run leaves the good map alone.

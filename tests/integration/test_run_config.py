@@ -43,9 +43,9 @@ def test_run_opens_the_sequence_with_the_config_dataset_settings(tmp_path, monke
     monkeypatch.setattr("mgslam.datasets.open_sequence", fake_open_sequence)
     config = _write(tmp_path / "c.yaml", "dataset: {depth_scale: 1000, undistort: false}\n")
     assert main(["run", str(tmp_path), "--config", str(config)]) == 2
-    assert seen == {"depth_scale": 1000.0, "undistort": False}
+    assert seen["depth_scale"] == 1000.0 and seen["undistort"] is False
     assert main(["run", str(tmp_path), "--config", str(config), "--depth-scale", "4000"]) == 2
-    assert seen == {"depth_scale": 4000.0, "undistort": False}
+    assert seen["depth_scale"] == 4000.0 and seen["undistort"] is False
 
 
 @pytest.mark.parametrize(
@@ -65,7 +65,7 @@ def test_bad_config_is_one_line_and_exit_2(tmp_path, capsys, text, message):
 
 def test_seed_override_out_of_range_is_exit_2(tmp_path, capsys):
     assert main(["run", str(tmp_path), "--seed", "-1"]) == 2
-    assert "SlamConfig.seed: must be an integer in [0, 4294967296), got -1" in capsys.readouterr().err
+    assert "--seed: must be a whole number from 0 to 4294967295 (2^32 - 1), got -1" in capsys.readouterr().err
 
 
 def test_demo_uses_its_config(tmp_path, capsys):

@@ -41,6 +41,7 @@ from __future__ import annotations
 import functools
 import logging
 import time
+from typing import TYPE_CHECKING
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -81,6 +82,9 @@ from mgslam.geometry import invert
 from mgslam.io.association import associate_timestamps
 from mgslam.io.ply_gaussians import read_gaussian_ply
 from mgslam.io.run_dir import RunDirectory
+
+if TYPE_CHECKING:  # structure_completion imports this module
+    from mgslam.eval.structure_completion import StructureSection
 from mgslam.io.trajectory import read_tum_trajectory
 from mgslam.mapping.keyframe_window import resize_depth
 from mgslam.mapping.localize import (
@@ -555,7 +559,7 @@ def _evaluate_meshes(
 
 def _evaluate_structure(
     run: RunFiles, sequence: Sequence, trajectory: TrajectoryEvaluation | None
-) -> object | None:
+) -> StructureSection | None:
     """Structure-completion figures (:func:`mgslam.eval.structure_completion.evaluate_structure`)
     when the run was completed; without a scene mesh the section holds no figures."""
     from mgslam.eval.structure_completion import StructureSection, evaluate_structure  # imports this module

@@ -96,4 +96,4 @@ def test_an_old_pickle_checkpoint_is_refused_not_loaded(tiny, tmp_path, capsys):
 def test_a_file_as_out_is_one_sentence(tiny, tmp_path, capsys):
     (tmp_path / "file").write_text("x")
     assert _run(tiny, tmp_path / "file") == 2
-    assert "exists and is not a folder" in capsys.readouterr().err
+    assert "--out must be a folder, but it is a file" in capsys.readouterr().err

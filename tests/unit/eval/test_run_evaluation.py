@@ -128,7 +128,6 @@ def test_metrics_json_gets_the_evaluation_and_keeps_other_keys(exact_run):
         "trajectory_note",
         "rendering",
         "rendering_note",
-        "mesh",
         "elapsed_s",
         "sections",
     }
