@@ -129,6 +129,27 @@ def split_binary_ply(path: str | Path) -> tuple[list[str], dict[str, int], bytes
     return lines, counts, data[end + len(b"end_header\n") :]
 
 
+def split_vertices_and_triangles(
+    path: str | Path, body: bytes, counts: dict[str, int], vertex_dtype: np.dtype, face_dtype: np.dtype
+) -> tuple[np.ndarray, np.ndarray]:
+    """The vertex and face records of a binary PLY body (:func:`split_binary_ply`); faces are checked
+    to be triangles (``n`` = 3) whose indices ``v`` name existing vertices.
+
+    Raises:
+        DatasetError: the body is truncated or padded, or a face is not such a triangle.
+    """
+    n_v, n_f = counts["vertex"], counts["face"]
+    if len(body) != n_v * vertex_dtype.itemsize + n_f * face_dtype.itemsize:
+        raise DatasetError(
+            f"{path}: truncated or padded ({len(body)} data bytes for {n_v} vertices, {n_f} faces)"
+        )
+    vertex = np.frombuffer(body, vertex_dtype, n_v)
+    face = np.frombuffer(body, face_dtype, n_f, offset=n_v * vertex_dtype.itemsize)
+    if np.any(face["n"] != 3) or (n_f and (face["v"].min() < 0 or face["v"].max() >= n_v)):
+        raise DatasetError(f"{path}: faces must be triangles indexing existing vertices")
+    return vertex, face
+
+
 def read_mesh_ply(path: str | Path) -> TriangleMeshArrays:
     """Reads a file written by :func:`write_mesh_ply`.
 
@@ -143,15 +164,7 @@ def read_mesh_ply(path: str | Path) -> TriangleMeshArrays:
         or set(counts) != {"vertex", "face"}
     ):
         raise DatasetError(f"{path}: not a mesh PLY as mgslam writes it (binary, normals and colours)")
-    n_v, n_f = counts["vertex"], counts["face"]
-    if len(body) != n_v * _VERTEX.itemsize + n_f * _FACE.itemsize:
-        raise DatasetError(
-            f"{path}: truncated or padded ({len(body)} data bytes for {n_v} vertices, {n_f} faces)"
-        )
-    vertex = np.frombuffer(body, _VERTEX, n_v)
-    face = np.frombuffer(body, _FACE, n_f, offset=n_v * _VERTEX.itemsize)
-    if np.any(face["n"] != 3) or (n_f and (face["v"].min() < 0 or face["v"].max() >= n_v)):
-        raise DatasetError(f"{path}: faces must be triangles indexing existing vertices")
+    vertex, face = split_vertices_and_triangles(path, body, counts, _VERTEX, _FACE)
     return TriangleMeshArrays(
         vertices=np.stack([vertex[a] for a in "xyz"], axis=1),
         triangles=face["v"].astype(np.int32),

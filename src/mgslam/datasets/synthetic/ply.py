@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mgslam.errors import DatasetError
-from mgslam.io.ply_mesh import split_binary_ply
+from mgslam.io.ply_mesh import split_binary_ply, split_vertices_and_triangles
 from mgslam.types import SEMANTIC_CLASSES
 from mgslam.utils.atomic import atomic_write_bytes
 
@@ -85,15 +85,7 @@ def read_labelled_mesh_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, np
         raise DatasetError(
             f"{path}: not a labelled mesh PLY (binary little endian, face label + colour) as mgslam writes"
         )
-    n_v, n_f = counts["vertex"], counts["face"]
-    if len(body) != n_v * _VERTEX.itemsize + n_f * _FACE.itemsize:
-        raise DatasetError(
-            f"{path}: truncated or padded ({len(body)} bytes of data for {n_v} vertices, {n_f} faces)"
-        )
-    vertex = np.frombuffer(body, _VERTEX, n_v)
-    face = np.frombuffer(body, _FACE, n_f, offset=n_v * _VERTEX.itemsize)
-    if np.any(face["n"] != 3) or (n_f and (face["v"].min() < 0 or face["v"].max() >= n_v)):
-        raise DatasetError(f"{path}: faces must be triangles indexing existing vertices")
+    vertex, face = split_vertices_and_triangles(path, body, counts, _VERTEX, _FACE)
     vertices = np.stack([vertex["x"], vertex["y"], vertex["z"]], axis=1)
     colours = np.stack([face["red"], face["green"], face["blue"]], axis=1)
     return vertices, face["v"].astype(np.int32), face["label"].copy(), colours
