@@ -39,14 +39,17 @@ def _synthesise(ctx: DemoContext) -> None:
 def _slam(ctx: DemoContext) -> None:
     from mgslam.datasets import open_sequence
     from mgslam.io.run_dir import RunDirectory
+    from mgslam.io.run_lock import RunLock
     from mgslam.pipeline.system import SlamSystem
 
     config = ctx.results["config"] = config_from_arguments(ctx.args)
     ctx.results["sequence"] = open_sequence(
         ctx.data, depth_scale=config.dataset.depth_scale, undistort=config.dataset.undistort
     )
-    ctx.results["run_dir"] = RunDirectory(ctx.out / "run")
-    summary = SlamSystem(ctx.results["sequence"], config, ctx.results["run_dir"]).run()
+    run_dir = ctx.results["run_dir"] = RunDirectory(ctx.out / "run")
+    # Like mgslam run: one process owns the run folder while it writes it.
+    with RunLock(run_dir.lock):
+        summary = SlamSystem(ctx.results["sequence"], config, run_dir).run()
     print(summary.line())
 
 

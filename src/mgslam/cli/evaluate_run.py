@@ -7,6 +7,7 @@ import argparse
 import contextlib
 from pathlib import Path
 
+from mgslam.cli.run import add_strict_argument
 from mgslam.errors import ConfigError
 from mgslam.eval.protocol import RENDER_EVERY_N_FRAMES
 
@@ -54,6 +55,7 @@ def register(targets: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--lpips-dir", type=Path, metavar="DIR", help="folder holding the LPIPS weight files")
     parser.add_argument("--no-report", action="store_true", help="do not write report.html")
+    add_strict_argument(parser)
     parser.set_defaults(handler=run)
 
 
@@ -67,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--backend must be one of {', '.join(BACKENDS)}, got {args.backend!r}")
     if args.localize_iters is not None and args.localize_iters < 0:
         raise ConfigError(f"--localize-iters must be >= 0, got {args.localize_iters}")
-    sequence = open_sequence(args.data, depth_scale=args.depth_scale)
+    sequence = open_sequence(args.data, depth_scale=args.depth_scale, strict=args.strict)
     run_dir = RunDirectory(args.run_dir, create=False)
     # One process owns a run folder at a time: not while a run (or another evaluation) writes it.
     with RunLock(run_dir.lock) if args.run_dir.is_dir() else contextlib.nullcontext():

@@ -41,7 +41,10 @@ class SlamConfig:
     max_frames: int = doc_field(0, "process only the first N frames (0 = all)", ge=0)
     frame_stride: int = doc_field(1, "use every N-th frame of the sequence", ge=1)
     checkpoint_every_keyframes: int = doc_field(
-        10, "a checkpoint (map state, trajectory so far) is written after this many mapped keyframes", ge=1
+        10,
+        "a checkpoint (mapper state and the count of mapping messages it holds) is written after this many "
+        "mapped keyframes",
+        ge=1,
     )
     evaluate_every: int = doc_field(5, "rendering metrics on every N-th frame (DESIGN.md protocol)", ge=1)
     map_min_seen_fraction: float = doc_field(

@@ -48,3 +48,15 @@ def test_eval_run_refuses_a_run_folder_in_use(tmp_path, capsys):
         assert main(["eval", "run", str(run), str(data), "--no-report"]) == 2
     assert f"in use by another mgslam process (pid {holder.pid}" in capsys.readouterr().err
     assert (run / "metrics.json").read_bytes() == before
+
+
+def test_eval_run_strict_refuses_frames_out_of_timestamp_order(tmp_path, capsys):
+    data, run = write_dataset(tmp_path / "data", heldout=False), write_run(tmp_path / "run")
+    lines = (data / "rgb.txt").read_text().splitlines()
+    rows = [i for i, line in enumerate(lines) if not line.startswith("#")]
+    lines[rows[0]], lines[rows[1]] = lines[rows[1]], lines[rows[0]]
+    (data / "rgb.txt").write_text("\n".join(lines) + "\n")
+    assert main(["eval", "run", str(run), str(data), "--strict", "--no-report"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "timestamps go backwards at frame 1" in err
+    assert "evaluation" not in json.loads((run / "metrics.json").read_text())
