@@ -12,6 +12,7 @@
 #include "optim/projection_search.h"
 
 namespace nb = nanobind;
+using namespace mgslam;
 using namespace mgslam::optim;
 
 namespace {

@@ -7,6 +7,7 @@
 #include "optim/pose_graph.h"
 
 namespace nb = nanobind;
+using namespace mgslam;
 using namespace mgslam::pose_graph;
 
 namespace {

@@ -10,12 +10,9 @@
 #include <Eigen/Core>
 #include <cstdint>
 
-namespace mgslam::pose_graph {
+#include "optim/eigen_types.h"
 
-using Vec3 = Eigen::Vector3d;
-using Mat3 = Eigen::Matrix3d;
-using Vec6 = Eigen::Matrix<double, 6, 1>;
-using Mat6 = Eigen::Matrix<double, 6, 6>;
+namespace mgslam::pose_graph {
 
 struct Pose {
   Mat3 R = Mat3::Identity();

@@ -3,22 +3,15 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <limits>
 #include <vector>
+
+#include "features/hamming.h"
 
 namespace mgslam::optim {
 namespace {
 
 constexpr int kCellPx = 16;
-
-inline int hamming32(const uint8_t* a, const uint8_t* b) {
-  uint64_t x[4], y[4];
-  std::memcpy(x, a, 32);
-  std::memcpy(y, b, 32);
-  return __builtin_popcountll(x[0] ^ y[0]) + __builtin_popcountll(x[1] ^ y[1]) +
-         __builtin_popcountll(x[2] ^ y[2]) + __builtin_popcountll(x[3] ^ y[3]);
-}
 
 // Grid cell of a pixel coordinate, clamped to [0, cells - 1] in floating point before the cast (a NaN,
 // infinite or huge coordinate would make the conversion undefined).
@@ -80,7 +73,7 @@ int64_t search_by_projection(const ProjectionSearchParams& p, const double* T, i
           const double du = keypoints_px[2 * i] - u, dv = keypoints_px[2 * i + 1] - v;
           if (!(du * du + dv * dv <= r2)) continue;  // also a NaN keypoint
           if (oct >= 0 && std::abs(keypoint_octave[i] - oct) > p.octave_window) continue;
-          const int h = hamming32(d, keypoint_desc + 32 * i);
+          const int h = hamming256(d, keypoint_desc + 32 * i);
           if (h < best) {
             second = best;
             best = h;

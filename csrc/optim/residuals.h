@@ -11,13 +11,9 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
-namespace mgslam::optim {
+#include "optim/eigen_types.h"
 
-using Vec3 = Eigen::Vector3d;
-using Mat3 = Eigen::Matrix3d;
-using Mat36 = Eigen::Matrix<double, 3, 6>;
-using Mat6 = Eigen::Matrix<double, 6, 6>;
-using Vec6 = Eigen::Matrix<double, 6, 1>;
+namespace mgslam::optim {
 
 // Pinhole intrinsics (pixels) and the RGB-D "stereo" baseline times fx (bf, pixels * metres):
 // the virtual right-image coordinate of a point at depth z is u - bf / z, as ORB-SLAM2 RGB-D.
