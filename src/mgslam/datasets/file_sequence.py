@@ -188,13 +188,8 @@ class FileSequence(Sequence):
                     f"{files.semantics}: label image has class id {int(semantics.max())}; "
                     f"known ids are 0..{_MAX_LABEL} ({', '.join(SEMANTIC_CLASSES)})"
                 )
-        if self._undistorter is not None:
-            rgb = self._undistorter.rgb(rgb)
-            depth = self._undistorter.nearest(depth)
-            if semantics is not None:
-                semantics = self._undistorter.nearest(semantics)
         pose = None if self._frame_poses is None else self._frame_poses[index]
-        return Frame(
+        frame = Frame(
             index=index,
             timestamp=float(self._timestamps[index]),
             rgb=rgb,
@@ -203,6 +198,7 @@ class FileSequence(Sequence):
             semantics=semantics,
             extras={"rgb_path": files.rgb, "depth_path": files.depth},
         )
+        return frame if self._undistorter is None else self._undistorter.frame(frame)
 
     def _check_depth_scale(self, frame: Frame) -> None:
         valid = frame.depth[frame.depth > 0]

@@ -200,11 +200,8 @@ class BagSequence(Sequence):
                 "depth topic)"
             )
         check_camera_fits(self.raw_camera, *depth.shape, self.camera_source, Path(rgb_where))
-        if self._undistorter is not None:
-            rgb = self._undistorter.rgb(rgb)
-            depth = self._undistorter.nearest(depth)
         pose = None if self._frame_poses is None else self._frame_poses[index]
-        return Frame(
+        frame = Frame(
             index=index,
             timestamp=float(self._timestamps[index]),
             rgb=rgb,
@@ -212,6 +209,7 @@ class BagSequence(Sequence):
             world_from_cam=None if pose is None else pose.copy(),
             extras={"bag": self.path, "rgb_topic": self.topics["rgb"], "depth_topic": self.topics["depth"]},
         )
+        return frame if self._undistorter is None else self._undistorter.frame(frame)
 
     def _deserialize(self, message: _Message, where: str) -> object:
         try:

@@ -10,10 +10,12 @@ both are) and interpolating across depth edges would invent surfaces.
 
 from __future__ import annotations
 
+import dataclasses
+
 import cv2
 import numpy as np
 
-from mgslam.types import Camera
+from mgslam.types import Camera, Frame
 
 
 class Undistorter:
@@ -36,3 +38,12 @@ class Undistorter:
     def nearest(self, image: np.ndarray) -> np.ndarray:
         """Depth (float32 metres) or labels (uint8), nearest neighbour; outside pixels become 0."""
         return cv2.remap(image, *self._map_nearest, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT)
+
+    def frame(self, frame: Frame) -> Frame:
+        """``frame`` with its colour, depth and labels (when present) undistorted; the rest kept."""
+        return dataclasses.replace(
+            frame,
+            rgb=self.rgb(frame.rgb),
+            depth=self.nearest(frame.depth),
+            semantics=None if frame.semantics is None else self.nearest(frame.semantics),
+        )
