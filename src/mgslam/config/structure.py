@@ -26,6 +26,14 @@ class StructureConfig:
         12, "fewer long lines than this: the axes come from the normals of flat Gaussians instead"
     )
     axis_inlier_deg: float = doc_field(10.0, "a direction this far from every axis does not refine them")
+    refine_axes: bool = doc_field(
+        True,
+        "refine the line-based axes by fitting the floor, ceiling and wall planes to their Gaussians' "
+        "positions (a 1 deg tilt lifts the far end of a 7 m floor by 12 cm)",
+    )
+    refine_band_m: float = doc_field(
+        0.15, "axis refinement: Gaussians this close to a plane found with the line-based axes fit it"
+    )
     flat_ratio: float = doc_field(
         0.3,
         "a Gaussian is flat (its thinnest axis is a surface normal) below this smallest/middle scale ratio",
@@ -43,9 +51,6 @@ class StructureConfig:
     )
     min_semantic_gaussians: int = doc_field(
         200, "semantic path: a class with fewer Gaussians than this falls back to geometry"
-    )
-    wall_snap_m: float = doc_field(
-        0.4, "a line-endpoint boundary this close inside a wall is extended to the wall"
     )
     # --- holes (Algorithm 2) -------------------------------------------------------------------
     grid_spacing_m: float = doc_field(0.04, "spacing of the 2D density grid and of the new Gaussians")
@@ -80,7 +85,7 @@ class StructureConfig:
             "dbscan_eps_m",
             "new_thickness_m",
             "pointnet_budget_s",
-            "wall_snap_m",
+            "refine_band_m",
         )
         for name in positive:
             check(getattr(self, name) > 0, _OWNER, name, f"must be > 0, got {getattr(self, name)}")

@@ -26,7 +26,8 @@ from mgslam.structure.frame import ManhattanGaussians, to_manhattan
 from mgslam.structure.holes import SurfaceGrid, dbscan_inliers, surface_density
 from mgslam.structure.inpaint import inpaint_texture
 from mgslam.structure.pointnet import pointnet_colours
-from mgslam.structure.surfaces import find_planes
+from mgslam.structure.refine import PlanePoints, refine_axes
+from mgslam.structure.surfaces import find_planes, plane_members
 from mgslam.types import SEMANTIC_CLASSES
 
 logger = logging.getLogger(__name__)
@@ -205,6 +206,19 @@ def concatenate(a: GaussianArrays, parts: list[GaussianArrays]) -> GaussianArray
     )
 
 
+def _room_in_frame(
+    gaussians: GaussianArrays,
+    world_from_cam: np.ndarray,
+    R_wm: np.ndarray,
+    config: StructureConfig,
+    use_labels: bool,
+) -> tuple[ManhattanGaussians, np.ndarray, list[StructurePlane]]:
+    """The map and the camera centres (K×3) in the Manhattan frame ``R_wm``, and the room's planes."""
+    m = to_manhattan(gaussians, R_wm, config.flat_ratio)
+    cameras_m = np.asarray(world_from_cam)[:, :3, 3] @ R_wm
+    return m, cameras_m, find_planes(m, cameras_m, config, use_labels=use_labels)
+
+
 def complete_structure(
     gaussians: GaussianArrays,
     lines: LineLandmarks,
@@ -235,16 +249,21 @@ def complete_structure(
     R_wm = calib.R_world_from_manhattan
     timings["calibration"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    m = to_manhattan(gaussians, R_wm, config.flat_ratio)
-    cameras_m = np.asarray(world_from_cam)[:, :3, 3] @ R_wm
-    planes = find_planes(m, cameras_m, config, use_labels=use_labels)
+    m, cameras_m, planes = _room_in_frame(gaussians, world_from_cam, R_wm, config, use_labels)
+    axes_source = calib.source
+    if config.refine_axes and planes:
+        band = config.refine_band_m
+        fits = [PlanePoints(p.axis, m.means_m[plane_members(m, p, band, config)]) for p in planes]
+        R_wm = R_wm @ refine_axes(fits)
+        m, cameras_m, planes = _room_in_frame(gaussians, world_from_cam, R_wm, config, use_labels)
+        axes_source += "+planes"
+    timings["planes"] = time.perf_counter() - t0
     floor = next((p for p in planes if p.kind == "floor"), None)
     if floor is None:
         raise StructureError("no floor found below the camera path (neither labelled nor a large flat plane)")
     long = lines.lengths_m > config.min_line_length_m
     endpoints = lines.endpoints_in_world[long if long.any() else slice(None)].reshape(-1, 3) @ R_wm
-    lo, hi = room_boundary(endpoints, planes, config.wall_snap_m)
-    timings["planes"] = time.perf_counter() - t0
+    lo, hi = room_boundary(endpoints, planes, cameras_m[:, :2].mean(axis=0))
     rgb = np.clip(sh_dc_to_rgb(gaussians.sh_dc), 0, 1).astype(np.float64)
     surfaces, parts = [], []
     semantic_dim = None if gaussians.semantics is None else gaussians.semantics.shape[1]
@@ -281,7 +300,7 @@ def complete_structure(
         boundary_min_m=np.array([lo[0], lo[1], heights["floor"]]),
         boundary_max_m=np.array([hi[0], hi[1], heights.get("ceiling", float(cameras_m[:, UP_AXIS].max()))]),
         counts=counts,
-        axes_source=calib.source,
+        axes_source=axes_source,
         extra={
             "colour_method": config.colour_method,
             "grid_spacing_m": config.grid_spacing_m,

@@ -72,14 +72,16 @@ def surface_density(
         cov_xy: N×2×2 in-plane covariances (m²).
         opacity: N opacities.
         lo_m, hi_m: the boundary rectangle.
-        spacing_m: grid spacing; the grid covers ``[lo, hi]`` with whole cells.
+        spacing_m: grid spacing; the grid covers ``[lo, hi]`` with whole cells centred on it.
         threshold: T_density.
         mode: ``sum`` (ν over the nearest Gaussians) or ``nearest`` (ν*).
     """
-    shape = np.maximum(np.ceil((np.asarray(hi_m) - lo_m) / spacing_m).astype(int), 1)
-    grid = SurfaceGrid(
-        np.asarray(lo_m, float), spacing_m, np.zeros((shape[1], shape[0])), np.ones((1, 1), bool)
-    )
+    extent = np.asarray(hi_m, float) - lo_m
+    shape = np.maximum(np.ceil(extent / spacing_m - 1e-3).astype(int), 1)  # 1e-3: rounding slack
+    # The cells overhang the rectangle by less than one spacing: centred on it, every cell centre
+    # lies inside the boundary (nothing is placed beyond a wall).
+    lo = np.asarray(lo_m, float) - 0.5 * (shape * spacing_m - extent)
+    grid = SurfaceGrid(lo, spacing_m, np.zeros((shape[1], shape[0])), np.ones((1, 1), bool))
     centres = grid.centres_m()
     density = np.zeros(len(centres))
     if len(xy_m):

@@ -7,8 +7,9 @@ within ``plane_normal_deg`` of an axis vote in a histogram of their coordinate a
 with ``min_plane_share`` of the votes are planes. The floor is the lowest of them below every
 camera (table tops and seats are higher), the ceiling the highest above every camera, each only if
 almost no wall lies beyond it (else the room's plane was not seen), and on each
-horizontal axis the strongest peak beyond each end of the camera path is a wall.
-A class with too few labelled Gaussians falls back to geometry, plane by plane.
+horizontal axis the strongest peak beyond each end of the camera path is a wall (with labels,
+only ``wall`` Gaussians vote, so a cabinet's side is no wall). A class with too few labelled
+Gaussians falls back to geometry, plane by plane.
 """
 
 from __future__ import annotations
@@ -58,17 +59,31 @@ def _outermost(peaks: list[tuple[float, int]], keep, lowest: bool) -> tuple[floa
     return (min if lowest else max)(chosen, key=lambda p: p[0]) if chosen else None
 
 
-def _axis_votes(gaussians: ManhattanGaussians, axis: int, config: StructureConfig) -> np.ndarray:
+def facing(gaussians: ManhattanGaussians, axis: int, config: StructureConfig) -> np.ndarray:
+    """N bool: the flat Gaussians whose normal is within ``plane_normal_deg`` of ``axis``."""
     cos_min = np.cos(np.deg2rad(config.plane_normal_deg))
-    aligned = gaussians.flat & (np.abs(gaussians.normals[:, axis]) >= cos_min)
-    return gaussians.means_m[aligned, axis]
+    return gaussians.flat & (np.abs(gaussians.normals[:, axis]) >= cos_min)
 
 
-def _axis_peaks(gaussians: ManhattanGaussians, axis: int, config: StructureConfig) -> list[tuple[float, int]]:
-    """Peaks of the coordinate along ``axis`` of the flat Gaussians facing it, each with at least
-    ``min_plane_share`` of those votes."""
-    votes = _axis_votes(gaussians, axis, config)
+def _axis_peaks(
+    gaussians: ManhattanGaussians, axis: int, config: StructureConfig, among: np.ndarray | bool = True
+) -> list[tuple[float, int]]:
+    """Peaks of the coordinate along ``axis`` of the flat Gaussians facing it (and in ``among``), each
+    with at least ``min_plane_share`` of those votes."""
+    votes = gaussians.means_m[facing(gaussians, axis, config) & among, axis]
     return _peaks(votes, config.height_bin_m, config.min_plane_share * max(len(votes), 1))
+
+
+def plane_members(
+    gaussians: ManhattanGaussians, plane: StructurePlane, band_m: float, config: StructureConfig
+) -> np.ndarray:
+    """N bool: the flat Gaussians facing ``plane``'s axis within ``band_m`` of it (and of its class when
+    the plane came from labels): the ones that show where the plane is."""
+    on = facing(gaussians, plane.axis, config)
+    on &= np.abs(gaussians.means_m[:, plane.axis] - plane.offset_m) <= band_m
+    if plane.source == "semantic" and gaussians.classes is not None:
+        on &= gaussians.classes == SEMANTIC_CLASSES[plane.kind]
+    return on
 
 
 def _bounds_walls(height: float, wall_heights: np.ndarray, below: bool, config: StructureConfig) -> bool:
@@ -117,10 +132,15 @@ def find_planes(
             plane = None if best is None else StructurePlane(kind, UP, best[0], best[1], "geometry")
         if plane is not None:
             planes.append(plane)
+    walls, wall_source = True, "geometry"
+    if source is not None and source.classes is not None:
+        labelled = source.classes == SEMANTIC_CLASSES["wall"]
+        if labelled.sum() >= config.min_semantic_gaussians:
+            walls, wall_source = labelled, "semantic"
     for axis in (0, 1):
-        peaks = _axis_peaks(gaussians, axis, config)
+        peaks = _axis_peaks(gaussians, axis, config, walls)
         for keep in (lambda x, a=axis: x < lo_cam[a], lambda x, a=axis: x > hi_cam[a]):
             best = _strongest(peaks, keep)
             if best is not None:
-                planes.append(StructurePlane("wall", axis, best[0], best[1], "geometry"))
+                planes.append(StructurePlane("wall", axis, best[0], best[1], wall_source))
     return planes

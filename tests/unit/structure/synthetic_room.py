@@ -7,6 +7,8 @@ hole ``HOLE_LO_M .. HOLE_HI_M`` (x and y); its colour is a checkerboard of 0.7 m
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -85,6 +87,12 @@ def room_map(
         semantics=semantics,
         anchor_kf=np.zeros(n, np.int32),
     )
+
+
+def subset(gaussians: GaussianArrays, keep: np.ndarray) -> GaussianArrays:
+    """The Gaussians of ``gaussians`` where ``keep`` (N bool) is True."""
+    fields = {f.name: getattr(gaussians, f.name) for f in dataclasses.fields(gaussians)}
+    return GaussianArrays(**{name: None if value is None else value[keep] for name, value in fields.items()})
 
 
 def room_lines(R_world_from_manhattan: np.ndarray, noise_deg: float = 0.3, seed: int = 0) -> LineLandmarks:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 from tests.unit.structure.synthetic_room import (
     DEPTH_M,
@@ -15,6 +16,7 @@ from tests.unit.structure.synthetic_room import (
     room_cameras,
     room_lines,
     room_map,
+    subset,
 )
 
 from mgslam.config.structure import StructureConfig
@@ -88,14 +90,17 @@ def test_boundary_stays_inside_the_walls():
     np.testing.assert_allclose(hi, [WIDTH_M, DEPTH_M, HEIGHT_M], atol=5e-3)
 
 
-def test_room_boundary_clips_lines_through_a_door_and_snaps_short_ones():
-    endpoints = np.array([[0.3, 0.0, 0], [7.0, 4.0, 0]])  # through a door to x = 7; short of x = 0
+def test_room_boundary_reaches_the_walls_and_stops_at_them():
+    # Lines seen through a door end at x = 7 beyond the wall x = 5; none reached the far wall x = 0
+    # (the room's far part was seen only as walls): the walls bound both sides of x.
+    endpoints = np.array([[1.9, 0.5, 0], [7.0, 3.6, 0]])
     walls = [StructurePlane("wall", 0, 0.0), StructurePlane("wall", 0, 5.0)]
-    lo, hi = room_boundary(endpoints, walls, wall_snap_m=0.4)
-    np.testing.assert_allclose(lo, [0.0, 0.0])
-    np.testing.assert_allclose(hi, [5.0, 4.0])
-    lo, _ = room_boundary(np.array([[1.0, 0, 0], [4.0, 4, 0]]), walls, wall_snap_m=0.4)
-    assert lo[0] == 1.0  # far from the wall: the lines' extent stays
+    lo, hi = room_boundary(endpoints, walls, inside_m=np.array([2.5, 2.0]))
+    np.testing.assert_allclose(lo, [0.0, 0.5])  # y has no wall: the lines' extent stays
+    np.testing.assert_allclose(hi, [5.0, 3.6])
+    # A wall is assigned to the side of the inside point it is on, not to the lines' extent.
+    lo, hi = room_boundary(np.array([[6.0, 0, 0], [7.0, 4, 0]]), walls[1:], inside_m=np.array([2.5, 2.0]))
+    assert lo[0] == 5.0 and hi[0] == 7.0
 
 
 def test_density_of_one_gaussian_matches_the_closed_form():
@@ -125,10 +130,7 @@ def test_no_lines_is_an_error():
 
 def test_no_floor_is_an_error():
     gaussians = room_map(TILT, labels=False)
-    up = (gaussians.means.astype(np.float64) @ TILT)[:, 2]
-    keep = up > 0.05  # the floor and the strays below it removed
-    for name in ("means", "log_scales", "quats_xyzw", "opacity_logits", "sh_dc", "semantics", "anchor_kf"):
-        setattr(gaussians, name, getattr(gaussians, name)[keep])
+    gaussians = subset(gaussians, (gaussians.means.astype(np.float64) @ TILT)[:, 2] > 0.05)  # no floor
     with pytest.raises(StructureError, match="no floor"):
         complete_structure(gaussians, room_lines(TILT), room_cameras(TILT), CONFIG)
 
@@ -136,9 +138,7 @@ def test_no_floor_is_an_error():
 def test_a_shelf_top_under_an_unseen_ceiling_is_not_taken_for_the_ceiling():
     gaussians = room_map(TILT, labels=False)
     up = (gaussians.means.astype(np.float64) @ TILT)[:, 2]
-    keep = up < HEIGHT_M - 0.05  # the ceiling was never seen
-    for name in ("means", "log_scales", "quats_xyzw", "opacity_logits", "sh_dc", "semantics", "anchor_kf"):
-        setattr(gaussians, name, getattr(gaussians, name)[keep])
+    gaussians = subset(gaussians, up < HEIGHT_M - 0.05)  # the ceiling was never seen
     xx, yy = np.meshgrid(np.arange(0.5, 2.5, 0.03), np.arange(0.2, 1.2, 0.03))
     shelf = np.column_stack([xx.ravel(), yy.ravel(), np.full(xx.size, 1.9)]) @ TILT.T
     n = len(shelf)
@@ -168,3 +168,42 @@ def test_a_surface_without_observed_gaussians_gets_nothing():
     nowhere = StructurePlane("floor", 2, -5.0, 0, "geometry")
     surface = _complete_surface(m, rgb, nowhere, np.zeros(2), np.array([WIDTH_M, DEPTH_M]), CONFIG, False)
     assert len(surface.new_xy) == 0 and len(surface.new_rgb) == 0
+
+
+def _true_frame(result) -> np.ndarray:
+    """The added Gaussians' centres in the true Manhattan frame (K×3)."""
+    return result.gaussians.means[result.added].astype(np.float64) @ TILT
+
+
+def test_far_part_seen_only_as_walls_is_completed_up_to_them_at_the_right_heights():
+    # The camera saw the floor only in the near half (x < 2.5), the ceiling only along the walls,
+    # and lines only in the near half; the line-based axes are tilted by 1 deg.
+    gaussians = room_map(TILT, labels=False, hole=False)
+    true_m = gaussians.means.astype(np.float64) @ TILT
+    x, y = true_m[:, 0], true_m[:, 1]
+    near_wall = np.minimum.reduce([x, WIDTH_M - x, y, DEPTH_M - y])
+    floor, ceiling = np.abs(true_m[:, 2]) < 0.05, np.abs(true_m[:, 2] - HEIGHT_M) < 0.05
+    gaussians = subset(gaussians, ~(floor & (x > 2.5)) & ~(ceiling & (near_wall > 0.4)))
+    tilted = TILT @ Rotation.from_euler("y", 1.0, degrees=True).as_matrix()
+    lines = room_lines(tilted)
+    near = np.all((lines.endpoints_in_world @ tilted)[:, :, 0] < 2.5, axis=1)
+    lines = LineLandmarks(lines.endpoints_in_world[near], lines.n_obs[near])
+    result = complete_structure(gaussians, lines, room_cameras(TILT), CONFIG)
+    R = result.calibration.R_world_from_manhattan
+    assert np.rad2deg(Rotation.from_matrix(R.T @ TILT).magnitude()) < 0.05
+    assert result.calibration.axes_source == "lines+planes"
+    np.testing.assert_allclose(result.calibration.boundary_min_m, [0.0, 0.0, 0.0], atol=5e-3)
+    np.testing.assert_allclose(result.calibration.boundary_max_m, [WIDTH_M, DEPTH_M, HEIGHT_M], atol=5e-3)
+    added = _true_frame(result)
+    # Nothing beyond the wall planes; the new Gaussians lie on the floor or the ceiling.
+    assert np.all(added[:, :2] > -1e-3) and np.all(added[:, :2] < [WIDTH_M + 1e-3, DEPTH_M + 1e-3])
+    on_floor = np.abs(added[:, 2]) < 3e-3
+    assert np.all(on_floor | (np.abs(added[:, 2] - HEIGHT_M) < 3e-3))
+    # Every point of the true floor and ceiling is within 5 cm of a Gaussian afterwards.
+    xx, yy = np.meshgrid(np.arange(0.01, WIDTH_M, 0.02), np.arange(0.01, DEPTH_M, 0.02))
+    xy = np.column_stack([xx.ravel(), yy.ravel()])
+    centres = result.gaussians.means.astype(np.float64) @ TILT
+    for height in (0.0, HEIGHT_M):
+        truth = np.column_stack([xy, np.full(len(xy), height)])
+        assert cKDTree(centres).query(truth, distance_upper_bound=0.05)[0].max() < 0.05
+    assert added[on_floor, 0].min() > 2.5 - 2 * CONFIG.grid_spacing_m  # the floor was added where unseen
