@@ -9,7 +9,8 @@ and each colour model's time apart, as a ratio to the knn baseline run in the sa
 icl_office_kt0: a tracking-only run gives the 3D lines; the axes are compared with its world
 frame (aligned with the room) after the trajectory alignment.
 
-    .venv/bin/python benchmarks/structure.py [--run DIR] [--no-icl]
+    .venv/bin/python benchmarks/structure.py [--run DIR --data DIR] [--no-icl]
+        [--seed S --frames N --size W H]   (another partial room, synthesised and run on first use)
 """
 
 from __future__ import annotations
@@ -104,9 +105,17 @@ def main() -> None:
     )
     parser.add_argument("--out", type=Path, default=RESULTS, help="results JSON")
     parser.add_argument("--no-icl", action="store_true")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the synthesised partial room")
+    parser.add_argument(
+        "--frames", type=int, default=0, help="frames synthesised (default: the preset's 300)"
+    )
+    parser.add_argument(
+        "--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="image size"
+    )
     args = parser.parse_args()
-    data = args.data or cached_synthetic("partial")
-    run = args.run or ensure_run(data, CACHE / "runs" / "partial")
+    data = args.data or cached_synthetic("partial", args.frames, *args.size, seed=args.seed)
+    default_data = (args.seed, args.frames, tuple(args.size)) == (0, 0, (640, 480))
+    run = args.run or ensure_run(data, CACHE / "runs" / ("partial" if default_data else data.name))
     sequence = open_sequence(data)
     load_before = os.getloadavg()
     base = StructureConfig()
@@ -212,6 +221,11 @@ def main() -> None:
     for label, value, ok in targets:
         print(f"{label:40s} {value:>28s}  {'met' if ok else 'NOT MET'}")
     command = "benchmarks/structure.py" + (f" --run {args.run} --data {args.data}" if args.run else "")
+    command += (
+        ""
+        if default_data
+        else f" --seed {args.seed} --frames {args.frames} --size {args.size[0]} {args.size[1]}"
+    )
     write_results(
         args.out,
         command,

@@ -98,9 +98,9 @@ def test_room_boundary_reaches_the_walls_and_stops_at_them():
     lo, hi = room_boundary(endpoints, walls, inside_m=np.array([2.5, 2.0]))
     np.testing.assert_allclose(lo, [0.0, 0.5])  # y has no wall: the lines' extent stays
     np.testing.assert_allclose(hi, [5.0, 3.6])
-    # A wall is assigned to the side of the inside point it is on, not to the lines' extent.
-    lo, hi = room_boundary(np.array([[6.0, 0, 0], [7.0, 4, 0]]), walls[1:], inside_m=np.array([2.5, 2.0]))
-    assert lo[0] == 5.0 and hi[0] == 7.0
+    # A wall bounds the side of the inside point it is on, however far the lines stop from it.
+    lo, hi = room_boundary(np.array([[0.5, 0, 0], [1.0, 4, 0]]), walls[1:], inside_m=np.array([0.8, 2.0]))
+    assert lo[0] == 0.5 and hi[0] == 5.0
 
 
 def test_density_of_one_gaussian_matches_the_closed_form():
