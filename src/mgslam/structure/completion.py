@@ -116,7 +116,11 @@ def _complete_surface(
     keep = dbscan_inliers(m.means_m[members], config.dbscan_eps_m, config.dbscan_min_samples)
     n_outliers = int((~keep).sum())
     members = members[keep]
-    offset = float(m.means_m[members, plane.axis].mean()) if len(members) else plane.offset_m
+    # The plane's height: the median of its flat Gaussians facing up (not of the wall tops, lamps or
+    # rug edges inside its band), else of all its members.
+    facing = members[plane_members(m, plane, config.plane_band_m, config)[members]]
+    heights = m.means_m[facing if len(facing) else members, plane.axis]
+    offset = float(np.median(heights)) if len(heights) else plane.offset_m
     plane = StructurePlane(plane.kind, plane.axis, offset, len(members), plane.source)
     timings["dbscan"] = time.perf_counter() - t0
     t0 = time.perf_counter()
