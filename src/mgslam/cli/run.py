@@ -39,6 +39,11 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     add_config_arguments(parser)
     parser.add_argument("--mode", choices=("offline", "realtime"), help="override the config's mode")
     parser.add_argument("--no-map", action="store_true", help="tracking only: no Gaussian map")
+    parser.add_argument(
+        "--no-loop",
+        action="store_true",
+        help="no loop closure (relocalisation still uses the keyframe database)",
+    )
     parser.add_argument("--max-frames", type=int, help="process only the first N frames")
     parser.add_argument("--seed", type=int, help="override the config's seed")
     parser.add_argument("--depth-scale", type=float, help="override the dataset's depth units per metre")
@@ -89,6 +94,8 @@ def resolve_config(args: argparse.Namespace) -> SlamConfig:
         changes["mode"] = args.mode
     if args.no_map:
         changes["mapping_enabled"] = False
+    if args.no_loop:
+        changes["loop"] = dataclasses.replace(config.loop, enabled=False)
     if args.max_frames is not None:
         changes["max_frames"] = check_at_least(args.max_frames, "--max-frames", 0)
     if args.seed is not None:
@@ -179,6 +186,8 @@ def resume_command(args: argparse.Namespace, run_dir) -> str:
             parts += [f"--{flag.replace('_', '-')}", shlex.quote(str(value))]
     if args.no_map:
         parts.append("--no-map")
+    if args.no_loop:
+        parts.append("--no-loop")
     if args.no_eval:
         parts.append("--no-eval")
     return " ".join([*parts, "--resume"])

@@ -20,7 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--preset",
         default="room",
         metavar="NAME",
-        help="room (default), textureless, partial, loop or multiroom",
+        help="room (default), textureless, partial, loop, multiroom, two_rooms_same_layout, bare "
+        "or bare_fast",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of every random choice (default: 0)")
     parser.add_argument(

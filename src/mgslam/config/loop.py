@@ -83,10 +83,20 @@ class PoseGraphConfig:
 
 @dataclass(frozen=True)
 class LoopConfig:
-    """Place recognition and loop closure."""
+    """Place recognition (relocalisation, always on) and loop closure (``enabled``)."""
 
+    enabled: bool = doc_field(True, "close loops (False: --no-loop; relocalisation still uses the database)")
     vocabulary: str = doc_field(
         "", "vocabulary file (mgslam vocab train); empty = the one shipped in the package"
+    )
+    min_covisibility_weight: int = doc_field(
+        100, "covisibility edges of the essential graph share at least this many landmarks (ORB-SLAM2)"
+    )
+    min_projected_matches: int = doc_field(
+        40, "a verified loop is accepted once this many candidate-side landmarks match by projection"
+    )
+    min_keyframe_gap: int = doc_field(
+        10, "loops are searched only among keyframes at least this many ids older than the query"
     )
     candidates: CandidateConfig = field(
         default_factory=CandidateConfig, metadata={"doc": "candidate searches"}
@@ -97,3 +107,9 @@ class LoopConfig:
     pose_graph: PoseGraphConfig = field(
         default_factory=PoseGraphConfig, metadata={"doc": "pose-graph solver"}
     )
+
+    def __post_init__(self) -> None:
+        o = "LoopConfig"
+        check(self.min_covisibility_weight >= 1, o, "min_covisibility_weight", "must be >= 1")
+        check(self.min_projected_matches >= 1, o, "min_projected_matches", "must be >= 1")
+        check(self.min_keyframe_gap >= 0, o, "min_keyframe_gap", "must be >= 0")

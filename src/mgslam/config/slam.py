@@ -8,6 +8,7 @@ from pathlib import Path
 
 from mgslam.config.base import apply_diff, doc_field, validate_fields
 from mgslam.config.dataset import DatasetConfig
+from mgslam.config.loop import LoopConfig
 from mgslam.config.mapping import MAPPING_PRESETS, MappingConfig
 from mgslam.config.mesh import MeshConfig
 from mgslam.config.structure import StructureConfig
@@ -52,6 +53,9 @@ class SlamConfig:
         le=1,
     )
     tracking: TrackingConfig = field(default_factory=TrackingConfig, metadata={"doc": "the tracker"})
+    loop: LoopConfig = field(
+        default_factory=LoopConfig, metadata={"doc": "place recognition, relocalisation and loop closure"}
+    )
     mapping: MappingConfig = field(
         default_factory=lambda: MAPPING_PRESETS["cpu"], metadata={"doc": "the Gaussian mapping backend"}
     )

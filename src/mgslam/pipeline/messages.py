@@ -28,8 +28,8 @@ class NewKeyframe:
 
 @dataclass(frozen=True)
 class PosesUpdated:
-    """Keyframe poses changed by local bundle adjustment: ``{kf_id: world_from_cam}`` (loop closure, not
-    built yet, will send its pose-graph corrections the same way)."""
+    """Keyframe poses changed by local bundle adjustment or by a loop correction (the essential graph's
+    optimised poses): ``{kf_id: world_from_cam}``; the Gaussians anchored to each move rigidly with it."""
 
     world_from_cam_by_kf: dict[int, np.ndarray]
 

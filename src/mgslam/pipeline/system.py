@@ -97,7 +97,7 @@ class SlamSystem:
         self.checkpoint = Checkpoint(run_dir.checkpoint_dir, config)
         self.frame_indices = self._frame_indices()
         tracking_config = dataclasses.replace(config.tracking, offline=config.mode == "offline")
-        self.tracker = Tracker(sequence.camera, tracking_config)
+        self.tracker = Tracker(sequence.camera, tracking_config, config.loop)
         self.mapper = (
             Mapper(sequence.camera, config.mapping, seed=config.seed) if config.mapping_enabled else None
         )
@@ -414,6 +414,14 @@ class SlamSystem:
             "run": dataclasses.asdict(summary) | {"complete": final, "dataset": str(self.sequence.path)},
             "realtime": realtime.to_dict(),
             "timings_ms": {"tracking": timings},
+            "loop_closure": {
+                "enabled": self.config.loop.enabled,
+                "loops": [
+                    {"query_kf": e.query_id, "candidate_kf": e.candidate_id, "inliers": e.n_inliers,
+                     "projected_matches": e.n_projected}
+                    for e in self.tracker.loop_closer.loops
+                ],
+            },
             "memory": {
                 "peak_rss_mb": peak_resident_bytes() / 2**20,
                 "every_frames": MEMORY_EVERY_FRAMES,

@@ -1,4 +1,5 @@
-"""Local mapping: covisibility, landmark culling, duplicate fusion, local BA, keyframe culling.
+"""Local mapping: covisibility, landmark culling, duplicate fusion, local BA, keyframe culling,
+then the step after them (the tracker's loop closing), whose pose corrections join the updates.
 
 Runs on its own thread (a queue of new keyframes) or, with ``offline``, synchronously inside
 :meth:`LocalMapper.insert` so that a run is deterministic. The bundle adjustment solve runs with
@@ -11,6 +12,7 @@ import logging
 import queue
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -33,10 +35,24 @@ FUSE_RADIUS_PX = 3.0
 
 
 class LocalMapper:
-    """Processes new keyframes; collects keyframe poses changed by bundle adjustment."""
+    """Processes new keyframes; collects keyframe poses changed by bundle adjustment.
 
-    def __init__(self, world: Map, camera: Camera, config: TrackingConfig, settings: SolverSettings) -> None:
+    Args:
+        world, camera, config, settings: the map, intrinsics, tracker settings and BA solver settings.
+        after_keyframe: run on each keyframe after its local mapping (loop closing); returns
+            ``{kf_id: world_from_cam}`` of the keyframes it moved.
+    """
+
+    def __init__(
+        self,
+        world: Map,
+        camera: Camera,
+        config: TrackingConfig,
+        settings: SolverSettings,
+        after_keyframe: Callable[[Keyframe], dict[int, np.ndarray]] | None = None,
+    ) -> None:
         self.map = world
+        self.after_keyframe = after_keyframe
         self.camera = camera
         self.config = config
         self.settings = settings
@@ -140,6 +156,11 @@ class LocalMapper:
             self._local_ba(kf)
         with self.timer.stage("keyframe_culling"):
             self._cull_keyframes(kf)
+        if self.after_keyframe is not None:
+            with self.timer.stage("loop_closing"):
+                moved = self.after_keyframe(kf)
+            with self._updates_lock:
+                self._updates.update(moved)
 
     def _cull_recent(self, current_kf: int) -> None:
         """ORB-SLAM's recent-landmark test: found often enough, and re-observed by another keyframe."""

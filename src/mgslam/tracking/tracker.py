@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mgslam.config.loop import LoopConfig
 from mgslam.config.tracking import TrackingConfig
 from mgslam.errors import ConfigError
 from mgslam.features import (
@@ -34,6 +35,7 @@ from mgslam.tracking.history import TrajectoryHistory
 from mgslam.tracking.keyframe_policy import KeyframeEvidence, need_keyframe
 from mgslam.tracking.landmark_creation import create_landmarks
 from mgslam.tracking.local_mapping import LocalMapper
+from mgslam.tracking.loop_closing import LoopCloser
 from mgslam.tracking.map import LINE, POINT, Keyframe, Map
 from mgslam.tracking.motion_model import MAX_MOTION_GAP, MotionModel
 from mgslam.tracking.observations import (
@@ -44,6 +46,7 @@ from mgslam.tracking.observations import (
     point_rows,
     solver_settings,
 )
+from mgslam.tracking.place_recognition import PlaceRecognition, vocabulary_of
 from mgslam.tracking.relocalisation import Relocaliser
 from mgslam.types import Camera, Frame
 from mgslam.utils import StageTimer
@@ -125,12 +128,19 @@ class Tracker:
     it anchored to keyframes. With ``config.offline`` False local mapping runs on its own thread
     (:meth:`wait_for_mapping` drains it; :meth:`close` joins it).
 
+    Every keyframe joins a bag-of-words keyframe database (relocalisation candidates); with
+    ``loop.enabled`` the loop closer runs after each keyframe's local mapping and its corrections
+    reach :meth:`pop_pose_updates` too.
+
     Args:
         camera: pinhole intrinsics of the (undistorted) frames.
         config: tracking configuration (``config.offline`` runs local mapping synchronously).
+        loop: place recognition and loop-closure settings (default :class:`LoopConfig`).
     """
 
-    def __init__(self, camera: Camera, config: TrackingConfig | None = None) -> None:
+    def __init__(
+        self, camera: Camera, config: TrackingConfig | None = None, loop: LoopConfig | None = None
+    ) -> None:
         if camera.distortion is not None:
             raise ConfigError(
                 "Tracker: the camera has lens distortion; undistort the frames first (open_sequence does)"
@@ -141,8 +151,15 @@ class Tracker:
         self.timer = StageTimer()
         self._extractor = Extractor(self.config.features)
         self._settings = solver_settings(camera, self.config)
+        loop = loop or LoopConfig()
+        self._places = PlaceRecognition(self.map, vocabulary_of(loop), loop)
+        self.loop_closer = LoopCloser(self.map, camera, self._places, loop, self.config)
         self._mapper = LocalMapper(
-            self.map, camera, self.config, solver_settings(camera, self.config, bundle_adjustment=True)
+            self.map,
+            camera,
+            self.config,
+            solver_settings(camera, self.config, bundle_adjustment=True),
+            after_keyframe=self.loop_closer.process,
         )
         self._depth = DepthMaps(camera, self.config.depth) if self.config.depth.enabled else None
         self._depth_settings = depth_settings(self.config.depth)
@@ -151,7 +168,7 @@ class Tracker:
         self._ref_kf: Keyframe | None = None
         self._last_kf_index = -(10**9)
         self._last_reloc_index = -(10**9)
-        self._relocaliser = Relocaliser(self.map, camera, self.config)
+        self._relocaliser = Relocaliser(self.map, camera, self.config, self._places)
         self._history = TrajectoryHistory()
         self._closed = False
 
@@ -196,9 +213,11 @@ class Tracker:
             return self._history.trajectory()
 
     def timing_summary(self) -> dict[str, dict[str, float]]:
-        """Per-stage timing statistics of tracking and of local mapping (``mapping/...``)."""
+        """Per-stage timing statistics of tracking, local mapping (``mapping/...``) and loop closing
+        (``loop/...``)."""
         out = self.timer.summary()
         out.update({f"mapping/{k}": v for k, v in self._mapper.timer.summary().items()})
+        out.update({f"loop/{k}": v for k, v in self.loop_closer.timer.summary().items()})
         return out
 
     def close(self) -> None:
@@ -258,6 +277,7 @@ class Tracker:
                 features.lines.endpoints_px,
             )
 
+        self._follow_loop_corrections(self._last)
         with self.timer.stage("track"):
             source = self._track_initial(cur)
         timings["track"] = self.timer.last_ms("track")
@@ -294,6 +314,7 @@ class Tracker:
         timings["keyframe"] = self.timer.last_ms("keyframe")
         if kf is not None and self.config.offline:
             timings["local_mapping"] = self._mapper.last_process_ms
+        self._follow_loop_corrections(cur)
         self._last = cur
         ref = self._ref_kf
         self._history.add_tracked(cur.timestamp, STATE_OK, ref, cur.cam_from_world)
@@ -309,6 +330,12 @@ class Tracker:
             timings,
             cur.features.lines.endpoints_px,
         )
+
+    def _follow_loop_corrections(self, frame: _Current | None) -> None:
+        """Moves ``frame``'s pose with its reference keyframe after a loop correction moved the map."""
+        moved = self.loop_closer.pop_corrections()
+        if frame is not None and self._ref_kf is not None and self._ref_kf.id in moved:
+            frame.cam_from_world = frame.cam_from_world @ invert(moved[self._ref_kf.id])
 
     def _unusable(self, frame: Frame) -> str | None:
         """Why a frame cannot be tracked (None if it can); checked on a 1/16 subsample."""
@@ -454,6 +481,7 @@ class Tracker:
             cur.line_lm[kf.line_lm >= 0] = kf.line_lm[kf.line_lm >= 0]
         self._ref_kf = kf
         self._last_kf_index = cur.index
+        self._places.add(kf)
         if self._depth is not None:
             self._depth.add(kf.id, cur.depth_m)
         self._mapper.insert(kf, new_points, new_lines)
@@ -682,12 +710,13 @@ class Tracker:
         """Points: EPnP against candidate keyframes, then pose optimisation; where that fails,
         depth: the combined alignment started at each keyframe nearest the last tracked pose."""
         c = self.config
-        for kf in self._relocaliser.candidates():
-            found = self._relocaliser.pnp(kf, cur.features.points)
+        for kf in self._relocaliser.candidates(cur.features):
+            found = self._relocaliser.pnp(kf, cur.features)
             if found is None:
                 continue
             cur.clear_associations()
             cur.point_lm[found.keypoint_index] = found.landmark_id
+            cur.line_lm[found.segment_index] = found.line_landmark_id
             n_p, _ = self._optimise(cur, found.cam_from_world)
             if n_p >= c.min_reference_matches:
                 self._ref_kf = kf

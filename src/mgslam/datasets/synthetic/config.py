@@ -46,7 +46,8 @@ class SynthConfig:
 
     preset: str = doc_field(
         "room",
-        "scene preset: room, textureless, partial, loop, multiroom, bare, bare_fast (harder textureless)",
+        "scene preset: room, textureless, partial, loop, multiroom, two_rooms_same_layout, bare, "
+        "bare_fast (harder textureless)",
     )
     seed: int = doc_field(0, "seed of every random choice (layout, textures, path, noise)")
     frames: int | None = doc_field(None, "number of trajectory frames; None = the preset's default")

@@ -1,5 +1,5 @@
-"""The scene presets: room (default), textureless, partial, loop, multiroom, and the harder
-textureless variants ``bare`` and ``bare_fast``.
+"""The scene presets: room (default), textureless, partial, loop, multiroom, two_rooms_same_layout,
+and the harder textureless variants ``bare`` and ``bare_fast``.
 
 Each preset is a function of a random generator and the texture size that returns a
 :class:`~mgslam.datasets.synthetic.scene.Scene`. The seed varies sizes, materials, colours,
@@ -273,6 +273,35 @@ def loop(rng: np.random.Generator, size: int) -> Scene:
     return _finish(asm, "loop", rooms, doors, footprints, rng, tour, 600, size)
 
 
+def two_rooms_same_layout(rng: np.random.Generator, size: int) -> Scene:
+    """Two rooms of the same size and furniture plan side by side (pieces placed by the same random
+    draws), each with its own paint, floor and furniture textures; the path crosses from the first to
+    the second and never returns: a place recogniser must not take the second for the first."""
+    asm = SceneAssembler()
+    w, d, h = rng.uniform(4.0, 4.6), rng.uniform(3.8, 4.4), rng.uniform(2.6, 2.85)
+    rooms = [
+        Room(
+            name,
+            (x0, 0.0),
+            (x0 + w, d),
+            h,
+            asm.material(floor(rng, size)),
+            asm.material(tex.plain(rng, size, np.array([0.92, 0.92, 0.9]), "ceiling paint")),
+            _walls(_paint(asm, rng, size)),
+        )
+        for name, x0, floor in (("first", 0.0, tex.wood_floor), ("second", w + WALL_THICKNESS_M, tex.tiles))
+    ]
+    # One door in the middle of the shared wall keeps the two rooms' free zones alike.
+    doors = [Door(0, 1, "x", 0.5 * d)]
+    plan = int(rng.integers(2**31))
+    footprints: list[Footprint] = []
+    for room_id in (0, 1):
+        mats = _furniture_materials(asm, rng, size, plain=False)
+        footprints += furnish_room(asm.builder, rooms, doors, room_id, np.random.default_rng(plan), mats, 5)
+    tour = Tour((RoomStop(0, 2), DoorStop(0), RoomStop(1, 2)))
+    return _finish(asm, "two_rooms_same_layout", rooms, doors, footprints, rng, tour, 450, size)
+
+
 def multiroom(rng: np.random.Generator, size: int) -> Scene:
     """A living room with a kitchen to the east and a bedroom to the north."""
     asm = SceneAssembler()
@@ -410,6 +439,7 @@ PRESETS: dict[str, Callable[[np.random.Generator, int], Scene]] = {
     "partial": partial,
     "loop": loop,
     "multiroom": multiroom,
+    "two_rooms_same_layout": two_rooms_same_layout,
     "bare": bare,
     "bare_fast": bare_fast,
 }

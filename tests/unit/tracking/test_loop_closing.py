@@ -1,0 +1,108 @@
+"""Relocalisation through the keyframe database and loop closing, wired into the tracker."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mgslam.config.loop import LoopConfig
+from mgslam.config.tracking import tracking_preset
+from mgslam.datasets import open_sequence
+from mgslam.datasets.synthetic import SynthConfig, synthesize
+from mgslam.eval.trajectory import absolute_trajectory_error, associate_poses
+from mgslam.features.vocabulary_file import default_vocabulary
+from mgslam.geometry import invert
+from mgslam.tracking import STATE_LOST, STATE_OK, Tracker
+from mgslam.tracking.place_recognition import PlaceRecognition
+
+
+def _ate_m(sequence, timestamps, poses) -> float:
+    gt_ts, gt_poses = sequence.ground_truth()
+    pairs = associate_poses(gt_ts, gt_poses, timestamps, poses)
+    return absolute_trajectory_error(pairs.gt_world_from_cam, pairs.est_world_from_cam).stats.rmse
+
+
+def _pose_error_m(sequence, frame_index: int, world_from_cam: np.ndarray) -> float:
+    """Translation error of one pose against ground truth, in the first frame's coordinates."""
+    _, gt_poses = sequence.ground_truth()
+    first = gt_poses[0]
+    gt = invert(first) @ gt_poses[frame_index]
+    return float(np.linalg.norm(gt[:3, 3] - world_from_cam[:3, 3]))
+
+
+def test_database_ranks_the_keyframe_of_the_same_place_first(synthetic_room):
+    with Tracker(synthetic_room.camera, tracking_preset("default")) as tracker:
+        for i in range(0, 90, 3):
+            tracker.track(synthetic_room[i])
+        places = PlaceRecognition(tracker.map, default_vocabulary(), LoopConfig())
+        keyframes = tracker.map.live_keyframes()
+        for kf in keyframes:
+            places.add(kf)
+        assert len(places) == len(keyframes) >= 4
+        hits = 0
+        for kf in keyframes:
+            found = places.relocalisation_candidates(places.bow(kf.features.points.descriptors), 3)
+            # the best group's best keyframe is the keyframe itself or one of its covisible ones
+            hits += bool(found) and (found[0].id == kf.id or found[0].id in kf.covisible)
+        assert hits == len(keyframes)
+
+
+def test_kidnapped_camera_relocalises_within_5_frames(synthetic_room):
+    # 30 frames removed while the camera moves: the frame after the gap is too far for the motion
+    # model; the database must propose the keyframes of the place the camera re-enters.
+    kept = [*range(0, 60), *range(90, 110)]
+    with Tracker(synthetic_room.camera, tracking_preset("default")) as tracker:
+        results = {i: tracker.track(synthetic_room[i]) for i in kept}
+    after = [i for i in kept if i >= 90]
+    first_ok = next(i for i in after if results[i].state == STATE_OK)
+    assert first_ok - 90 < 5
+    assert all(results[i].state != STATE_LOST for i in after if i >= first_ok)
+    for i in after:
+        if i >= first_ok:
+            assert _pose_error_m(synthetic_room, i, results[i].world_from_cam) < 0.05
+
+
+def test_no_loop_is_closed_on_a_short_sequence_without_a_return(synthetic_room):
+    with Tracker(synthetic_room.camera, tracking_preset("default")) as tracker:
+        for i in range(0, 60, 2):
+            tracker.track(synthetic_room[i])
+        n_keyframes = len(tracker.keyframes())
+        assert tracker.loop_closer.loops == []
+    assert n_keyframes >= 5  # loop detection ran on every one of them
+
+
+def _synthetic(tmp_path_factory, preset: str, frames: int):
+    out = tmp_path_factory.mktemp(preset)
+    synthesize(
+        SynthConfig(
+            preset=preset, seed=0, frames=frames, width=320, height=240, heldout_views=0,
+            topdown_views=0, texture_size_px=256,
+        ),
+        out,
+    )  # fmt: skip
+    return open_sequence(out)
+
+
+def _run(sequence, loop: LoopConfig):
+    with Tracker(sequence.camera, tracking_preset("default"), loop) as tracker:
+        for frame in sequence:
+            tracker.track(frame)
+        timestamps, poses, _ = tracker.trajectory()
+        return _ate_m(sequence, timestamps, poses), tracker.loop_closer.loops
+
+
+@pytest.mark.slow
+def test_loop_closure_on_the_drifting_loop_cuts_the_ate(tmp_path_factory):
+    seq = _synthetic(tmp_path_factory, "loop", 300)
+    ate_loop, loops = _run(seq, LoopConfig())
+    ate_open, no_loops = _run(seq, LoopConfig(enabled=False))
+    assert no_loops == []
+    assert loops, "the return to the start closed no loop"
+    assert ate_loop <= ate_open / 3
+
+
+@pytest.mark.slow
+def test_two_rooms_of_the_same_layout_close_no_loop(tmp_path_factory):
+    seq = _synthetic(tmp_path_factory, "two_rooms_same_layout", 240)
+    _, loops = _run(seq, LoopConfig())
+    assert loops == []
