@@ -95,6 +95,9 @@ class LoopConfig:
     min_projected_matches: int = doc_field(
         40, "a verified loop is accepted once this many candidate-side landmarks match by projection"
     )
+    global_ba: bool = doc_field(
+        True, "a bundle adjustment of every keyframe and landmark follows each loop correction"
+    )
     min_keyframe_gap: int = doc_field(
         10, "loops are searched only among keyframes at least this many ids older than the query"
     )

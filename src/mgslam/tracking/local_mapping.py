@@ -41,6 +41,7 @@ class LocalMapper:
         world, camera, config, settings: the map, intrinsics, tracker settings and BA solver settings.
         after_keyframe: run on each keyframe after its local mapping (loop closing); returns
             ``{kf_id: world_from_cam}`` of the keyframes it moved.
+        global_ba_after_loop: a global bundle adjustment follows every step that moved keyframes.
     """
 
     def __init__(
@@ -50,9 +51,11 @@ class LocalMapper:
         config: TrackingConfig,
         settings: SolverSettings,
         after_keyframe: Callable[[Keyframe], dict[int, np.ndarray]] | None = None,
+        global_ba_after_loop: bool = False,
     ) -> None:
         self.map = world
         self.after_keyframe = after_keyframe
+        self.global_ba_after_loop = global_ba_after_loop
         self.camera = camera
         self.config = config
         self.settings = settings
@@ -161,6 +164,9 @@ class LocalMapper:
                 moved = self.after_keyframe(kf)
             with self._updates_lock:
                 self._updates.update(moved)
+            if moved and self.global_ba_after_loop:
+                with self.timer.stage("global_ba"):
+                    self.global_bundle_adjustment()
 
     def _cull_recent(self, current_kf: int) -> None:
         """ORB-SLAM's recent-landmark test: found often enough, and re-observed by another keyframe."""
@@ -226,8 +232,21 @@ class LocalMapper:
         with self.map.lock:
             local = [kf] + [self.map.keyframes[k] for k in kf.best_covisible(c.local_ba_keyframes)]
             local = [k for k in local if not k.bad]
-            if len(local) < 2:  # no covisible keyframe yet
-                return
+        if len(local) >= 2:  # else no covisible keyframe yet
+            self._bundle_adjust(local, c.local_ba_fixed_keyframes)
+
+    def global_bundle_adjustment(self) -> None:
+        """Bundle adjustment of every live keyframe, point and line (the first keyframe fixed);
+        after a loop correction, so that the landmarks and poses agree again."""
+        with self.map.lock:
+            frames = sorted(self.map.live_keyframes(), key=lambda k: k.id)
+        if len(frames) >= 2:
+            self._bundle_adjust(frames, 0)
+
+    def _bundle_adjust(self, local: list[Keyframe], n_fixed: int) -> None:
+        """BA of the ``local`` keyframes and their landmarks, with up to ``n_fixed`` other keyframes
+        that see the most of those landmarks held fixed (and the first keyframe, else the oldest)."""
+        with self.map.lock:
             local_ids = {k.id for k in local}
             pts = np.unique(np.concatenate([k.point_lm[k.point_lm >= 0] for k in local]))
             pts = pts[self.map.points.alive[pts]]
@@ -244,7 +263,7 @@ class LocalMapper:
             fixed_ids = [
                 k for k, _ in sorted(shared.items(), key=lambda kv: -kv[1]) if not self.map.keyframes[k].bad
             ]
-            frames = local + [self.map.keyframes[k] for k in fixed_ids[: c.local_ba_fixed_keyframes]]
+            frames = local + [self.map.keyframes[k] for k in fixed_ids[:n_fixed]]
             fixed = np.array([False] * len(local) + [True] * (len(frames) - len(local)))
             # The first keyframe anchors the gauge; else the oldest local keyframe does.
             fixed |= np.array([f.id == 0 for f in frames])
@@ -301,7 +320,7 @@ class LocalMapper:
                             self.map.kill_landmark(kind, lm)
         with self._updates_lock:
             self._updates.update(updates)
-        logger.debug("local BA kf %d: %d poses, %s", kf.id, len(frames), result.stats)
+        logger.debug("BA of %d poses: %s", len(frames), result.stats)
 
     @staticmethod
     def _rows(

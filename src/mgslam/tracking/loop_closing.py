@@ -33,15 +33,15 @@ import numpy as np
 
 from mgslam.config.loop import LoopConfig
 from mgslam.config.tracking import TrackingConfig
-from mgslam.features import match_points
+from mgslam.features import Matches, match_points
 from mgslam.geometry import invert
-from mgslam.ops.optim import search_by_projection
 from mgslam.tracking.essential_graph import close_loop, correct_points, essential_graph_edges
 from mgslam.tracking.landmarks import LandmarkTable
 from mgslam.tracking.loop_consistency import LoopConsistency
 from mgslam.tracking.loop_verification import verify_loop_candidate
 from mgslam.tracking.map import LINE, POINT, Keyframe, Map
 from mgslam.tracking.place_recognition import PlaceRecognition
+from mgslam.tracking.projection_search import search_landmarks
 from mgslam.types import Camera
 from mgslam.utils import StageTimer
 
@@ -170,7 +170,7 @@ class LoopCloser:
             logger.debug("loop %d -> %d rejected: %d 3D-3D inliers", kf.id, cand.id, check.n_inliers)
             return None
         query_from_world = invert(world_from_cand @ check.candidate_from_query)
-        found, _, _ = self._search(kf, query_from_world, geometry, descriptors)
+        found = self._search(kf, query_from_world, geometry, descriptors)
         if len(found) < self.config.min_projected_matches:
             logger.debug("loop %d -> %d rejected: %d projection matches", kf.id, cand.id, len(found))
             return None
@@ -178,23 +178,13 @@ class LoopCloser:
 
     def _search(
         self, kf: Keyframe, cam_from_world: np.ndarray, geometry: np.ndarray, descriptors: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(landmark row, keypoint, distance)`` of ``geometry``'s landmarks matched by projection to
-        ``kf``'s keypoints at ``cam_from_world``."""
-        cam = self.camera
-        pts = kf.features.points
-        return search_by_projection(
-            cam_from_world,
-            (cam.fx, cam.fy, cam.cx, cam.cy),
-            (cam.width, cam.height),
-            geometry,
-            descriptors,
-            pts.keypoints_px,
-            pts.descriptors,
+    ) -> Matches:
+        """``geometry``'s landmarks (``index_a``) matched by projection to ``kf``'s keypoints
+        (``index_b``) at ``cam_from_world``, any octave."""
+        return search_landmarks(
+            self.camera, self.tracking, kf.features.points, geometry, descriptors, cam_from_world,
             PROJECTION_RADIUS_PX,
-            max_hamming=self.tracking.projection_max_hamming,
-            ratio=self.tracking.features.matching.point_ratio,
-        )
+        )  # fmt: skip
 
     # ---- correction ----
 
@@ -301,10 +291,8 @@ class LoopCloser:
             ids = landmarks[table.alive[landmarks]]
             if target.bad or len(ids) == 0:
                 continue
-            lm, kp, _ = self._search(
-                target, target.cam_from_world, table.geometry[ids], table.descriptors[ids]
-            )
-            for lm_id, kp_i in zip(ids[lm], kp, strict=True):
+            found = self._search(target, target.cam_from_world, table.geometry[ids], table.descriptors[ids])
+            for lm_id, kp_i in zip(ids[found.index_a], found.index_b, strict=True):
                 existing = int(target.point_lm[kp_i])
                 if not table.alive[lm_id] or existing == lm_id:
                     continue

@@ -27,9 +27,9 @@ from mgslam.features import (
     match_points,
     search_lines_by_projection,
 )
-from mgslam.features.matching import project_points, rotation_consistent
+from mgslam.features.matching import project_points
 from mgslam.geometry import invert, transform_points
-from mgslam.ops.optim import optimize_pose, search_by_projection
+from mgslam.ops.optim import optimize_pose
 from mgslam.tracking.depth_alignment import DepthMaps, DepthSources, depth_settings, depth_sources
 from mgslam.tracking.history import TrajectoryHistory
 from mgslam.tracking.keyframe_policy import KeyframeEvidence, need_keyframe
@@ -47,6 +47,7 @@ from mgslam.tracking.observations import (
     solver_settings,
 )
 from mgslam.tracking.place_recognition import PlaceRecognition, vocabulary_of
+from mgslam.tracking.projection_search import search_landmarks
 from mgslam.tracking.relocalisation import Relocaliser
 from mgslam.types import Camera, Frame
 from mgslam.utils import StageTimer
@@ -160,6 +161,7 @@ class Tracker:
             self.config,
             solver_settings(camera, self.config, bundle_adjustment=True),
             after_keyframe=self.loop_closer.process,
+            global_ba_after_loop=loop.global_ba,
         )
         self._depth = DepthMaps(camera, self.config.depth) if self.config.depth.enabled else None
         self._depth_settings = depth_settings(self.config.depth)
@@ -648,32 +650,12 @@ class Tracker:
         scale_factors: np.ndarray,
         landmark_angle_deg: np.ndarray | None = None,
     ) -> Matches:
-        """Native projection search (``index_a`` landmark, ``index_b`` keypoint), optionally with
-        the rotation-histogram check of frame-to-frame matching."""
-        cam = self.camera
-        lm, kp, dist = search_by_projection(
-            cam_from_world,
-            (cam.fx, cam.fy, cam.cx, cam.cy),
-            (cam.width, cam.height),
-            points_in_world,
-            descriptors,
-            points.keypoints_px,
-            points.descriptors,
-            radius_px,
-            landmark_octave=landmark_octave,
-            keypoint_octave=points.octave,
-            scale_factors=scale_factors,
-            octave_window=1,
-            max_hamming=self.config.projection_max_hamming,
-            ratio=self.config.features.matching.point_ratio,
-        )
-        matches = Matches(lm, kp, dist)
-        if landmark_angle_deg is not None and len(matches):
-            keep = rotation_consistent(
-                landmark_angle_deg[lm], points.angle_deg[kp], self.config.features.matching.rotation_bins
-            )
-            matches = matches.subset(keep)
-        return matches
+        """:func:`~mgslam.tracking.projection_search.search_landmarks` with this tracker's camera."""
+        return search_landmarks(
+            self.camera, self.config, points, points_in_world, descriptors, cam_from_world, radius_px,
+            landmark_octave=landmark_octave, scale_factors=scale_factors,
+            landmark_angle_deg=landmark_angle_deg,
+        )  # fmt: skip
 
     def _vo_candidates(self, last: _Current) -> np.ndarray:
         """Up to ``config.vo_points`` unmapped keypoints of the last frame with depth, closest first."""

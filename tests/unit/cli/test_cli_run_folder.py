@@ -10,6 +10,7 @@ import pytest
 from tests.unit.io.lock_holder import held_lock
 
 from mgslam.cli import main
+from mgslam.config.slam import load_config
 from mgslam.datasets.synthetic import SynthConfig, synthesize
 
 
@@ -97,3 +98,20 @@ def test_a_file_as_out_is_one_sentence(tiny, tmp_path, capsys):
     (tmp_path / "file").write_text("x")
     assert _run(tiny, tmp_path / "file") == 2
     assert "--out must be a folder, but it is a file" in capsys.readouterr().err
+
+
+def test_no_loop_turns_loop_closure_off_and_is_kept_for_resume(tiny, tmp_path, capsys, monkeypatch):
+    out = tmp_path / "run"
+    assert _run(tiny, out, "--no-loop", "--no-eval") == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["loop_closure"] == {"enabled": False, "loops": []}
+    assert not load_config(out / "config.yaml").loop.enabled
+    from mgslam.pipeline.system import SlamSystem
+
+    def interrupted(self, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(SlamSystem, "run", interrupted)
+    capsys.readouterr()
+    assert _run(tiny, tmp_path / "again", "--no-loop") == 130
+    assert "--no-map --no-loop --resume" in capsys.readouterr().err
