@@ -92,7 +92,7 @@ def _run(sequence, loop: LoopConfig):
 @pytest.mark.slow
 def test_the_return_to_the_start_closes_a_loop_and_lowers_the_ate(tmp_path_factory):
     # 600 frames through two rooms and back (measured: 4.23 cm without loop closure; one loop
-    # closed onto keyframe 1 at the end, then global BA: 3.46 cm; the 1/3 target is not met).
+    # closed onto keyframe 1 at the end: 3.74 cm; the 1/3 target is not met).
     seq = _synthetic(tmp_path_factory, "loop")
     ate_loop, loops = _run(seq, LoopConfig())
     ate_open, no_loops = _run(seq, LoopConfig(enabled=False))
