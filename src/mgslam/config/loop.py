@@ -96,9 +96,7 @@ class LoopConfig:
         40, "a verified loop is accepted once this many candidate-side landmarks match by projection"
     )
     global_ba: bool = doc_field(
-        False,
-        "a bundle adjustment of every keyframe and landmark follows each loop correction (off: on "
-        "tum_fr1_rpy it raised the ATE 2.21 -> 2.34 cm, on the synthetic loop it lowered it 3.74 -> 3.46)",
+        False, "a bundle adjustment of every keyframe and landmark follows each loop correction"
     )
     min_keyframe_gap: int = doc_field(
         10, "loops are searched only among keyframes at least this many ids older than the query"

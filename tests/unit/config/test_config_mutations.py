@@ -31,7 +31,7 @@ def test_mutated_config_files_load_or_fail_in_one_sentence(tmp_path):
     original = dump_yaml(slam_preset("paper")).encode()
     path = tmp_path / "config.yaml"
     outcomes = {"loaded": 0, "refused": 0}
-    for _ in range(200):
+    for _ in range(400):
         path.write_bytes(_mutate(original, rng))
         try:
             config = load_config(path)
@@ -43,4 +43,4 @@ def test_mutated_config_files_load_or_fail_in_one_sentence(tmp_path):
             assert isinstance(config, SlamConfig)
             outcomes["loaded"] += 1
     # Nearly every mutation breaks a key, a value or the syntax; a few (a changed digit) still load.
-    assert outcomes["loaded"] >= 1 and outcomes["refused"] >= 150, outcomes
+    assert outcomes["loaded"] >= 1 and outcomes["refused"] >= 300, outcomes
