@@ -41,7 +41,7 @@ def test_synth_command_reports_bad_input_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [
         "mgslam synth: error: unknown synthetic preset 'attic'; choose one of room, textureless, "
-        "partial, loop, multiroom, bare, bare_fast"
+        "partial, loop, multiroom, two_rooms_same_layout, bare, bare_fast"
     ]
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "notes.txt").write_text("keep me")
