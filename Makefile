@@ -7,8 +7,9 @@ PIP := $(PY) -m pip
 NATIVE_SOURCES := $(shell find csrc -name '*.cc' -o -name '*.h' 2>/dev/null) CMakeLists.txt
 # The editable install maps the package's files when it is made, so a new module needs a reinstall.
 PACKAGE_FILES := $(shell find src/mgslam -name '*.py' 2>/dev/null)
-# System packages the native build and open3d (libusb) need (Debian names).
-SYSTEM_PACKAGES := libeigen3-dev libusb-1.0-0
+# System packages the native build, open3d (libusb) and the viewer's headless-browser tests and
+# screenshots (chromium) need (Debian names).
+SYSTEM_PACKAGES := libeigen3-dev libusb-1.0-0 chromium
 
 .PHONY: setup build demo test test-all bench lint sanitize clean
 
@@ -26,7 +27,7 @@ $(VENV)/.setup-stamp: pyproject.toml
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q "torch==2.13.0" "scikit-build-core>=0.10,<2" "nanobind>=2.4,<4" ninja "cmake>=3.26"
 	@echo "mgslam setup: installing mgslam and its dependencies (editable)"
-	$(PIP) install -q --no-build-isolation -e ".[dev,bags]"
+	$(PIP) install -q --no-build-isolation -e ".[dev,bags,viewer]"
 	@touch $@ $(VENV)/.native-stamp
 
 # Rebuilds the native core when a C++ source changes, and re-maps the package when a module is added.

@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "mgslam.cli.build_info",
     "mgslam.cli.mesh",
     "mgslam.cli.eval",
+    "mgslam.cli.view",
     "mgslam.cli.info",
     "mgslam.cli.synth",
     "mgslam.cli.vocab",

@@ -8,11 +8,13 @@ import dataclasses
 import logging
 import shlex
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
 from mgslam.cli.bag_options import add_bag_arguments, bag_options, topics_line
 from mgslam.cli.options import check_at_least, check_seed
+from mgslam.cli.view import add_viewer_address_arguments, viewer_config
 from mgslam.config.slam import SLAM_PRESETS, SlamConfig, load_config, slam_preset
 from mgslam.errors import ConfigError
 
@@ -27,6 +29,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "ground truth when it exists and writes report.html. Outputs go to --out (default runs/<name>).",
     )
     add_run_arguments(parser)
+    parser.add_argument(
+        "--viewer", action="store_true",
+        help="show the map, the current frame and the trajectory live in the web viewer (URL printed)",
+    )
+    add_viewer_address_arguments(parser, "--viewer-host", "--viewer-port")
     parser.set_defaults(handler=run)
 
 
@@ -133,15 +140,47 @@ def _run_locked(args: argparse.Namespace, config: SlamConfig, sequence, run_dir)
     from mgslam.pipeline.system import SlamSystem
 
     logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))
-    system = SlamSystem(sequence, config, run_dir)
-    evaluate = None if args.no_eval else (lambda: evaluate_and_report(run_dir.root, sequence, config))
-    summary = system.run(resume=args.resume, show_progress=not args.no_progress, evaluate=evaluate)
-    if not system.stages_run:
-        print(f"{run_dir.root}: the run is already complete; nothing to resume")
-        return 0
-    print(summary.line())
-    print(f"outputs in {run_dir.root}")
+    with _live_viewer(args, sequence) as observers:
+        system = SlamSystem(sequence, config, run_dir, observers=observers)
+        evaluate = None if args.no_eval else (lambda: evaluate_and_report(run_dir.root, sequence, config))
+        summary = system.run(resume=args.resume, show_progress=not args.no_progress, evaluate=evaluate)
+        if not system.stages_run:
+            print(f"{run_dir.root}: the run is already complete; nothing to resume")
+            return 0
+        print(summary.line())
+        print(f"outputs in {run_dir.root}")
+        if observers and sys.stdin.isatty():
+            _serve_until_interrupted(observers[0])
     return 0
+
+
+@contextlib.contextmanager
+def _live_viewer(args: argparse.Namespace, sequence) -> Iterator[tuple]:
+    """``(LiveViewer,)`` with ``--viewer`` (its URL printed; stopped on exit), else ``()``."""
+    if not getattr(args, "viewer", False):
+        yield ()
+        return
+    from mgslam.viewer.live import LiveViewer
+    from mgslam.viewer.server import server_url, start_server
+
+    config = viewer_config(args.viewer_host, args.viewer_port)
+    viewer = LiveViewer(start_server(config, sequence.name), sequence.camera, config)
+    print(f"viewer: {server_url(viewer.server)}", flush=True)
+    try:
+        yield (viewer,)
+    finally:
+        viewer.close()
+
+
+def _serve_until_interrupted(viewer) -> None:
+    from mgslam.viewer.server import server_url
+
+    print(f"viewer: the run is done; the map stays at {server_url(viewer.server)} until Ctrl-C", flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        print("viewer stopped")
 
 
 def prepare_run_folder(run_dir, *, resume: bool, overwrite: bool) -> None:

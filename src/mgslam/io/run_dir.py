@@ -2,7 +2,8 @@
 
 Files: ``config.yaml``, ``trajectory.txt`` (TUM, every frame), ``tracking_states.txt``,
 ``keyframes.txt`` (TUM, every mapped frame), ``map.ply``, ``metrics.json``, ``report.html``,
-``log.txt``, ``checkpoint/checkpoint.npz`` (:mod:`mgslam.io.checkpoint_file`) and, while a process
+``viewer.png`` (``mgslam view --screenshot``), ``log.txt``, ``checkpoint/checkpoint.npz``
+(:mod:`mgslam.io.checkpoint_file`) and, while a process
 owns the folder, ``run.lock`` (:mod:`mgslam.io.run_lock`). A stage that writes a new file adds its
 name to :data:`RUN_FILE_NAMES`, so that ``--overwrite`` removes it and the folder check knows it.
 
@@ -45,6 +46,7 @@ RUN_FILE_NAMES = (
     "mesh_tsdf.ply",
     "metrics.json",
     "report.html",
+    "viewer.png",
     "log.txt",
     "checkpoint",
     "run.lock",
@@ -90,6 +92,7 @@ class RunDirectory:
     map_completed_ply = property(lambda self: self.root / "map_completed.ply")
     metrics = property(lambda self: self.root / "metrics.json")
     report = property(lambda self: self.root / "report.html")
+    viewer_png = property(lambda self: self.root / "viewer.png")
     log = property(lambda self: self.root / "log.txt")
     lock = property(lambda self: self.root / "run.lock")
     checkpoint_dir = property(lambda self: self.root / "checkpoint")
@@ -134,8 +137,9 @@ class RunDirectory:
         self.checkpoint_dir.mkdir(exist_ok=True)
 
     def forget_results(self) -> None:
-        """Deletes metrics.json and report.html (a new run's are not merged with an older run's)."""
-        for path in (self.metrics, self.report):
+        """Deletes metrics.json, report.html and viewer.png (a new run's are not merged with, or
+        shown beside, an older run's)."""
+        for path in (self.metrics, self.report, self.viewer_png):
             with contextlib.suppress(FileNotFoundError):
                 path.unlink()
 

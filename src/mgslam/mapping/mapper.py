@@ -28,7 +28,7 @@ import torch
 from mgslam.config.base import config_to_dict
 from mgslam.config.mapping import MappingConfig
 from mgslam.geometry import invert
-from mgslam.io.ply_gaussians import write_gaussian_ply
+from mgslam.io.ply_gaussians import GaussianArrays, write_gaussian_ply
 from mgslam.mapping.densify import GradientStats, densify, prune, reset_opacity
 from mgslam.mapping.gaussian_map import GaussianMap, LearningRates
 from mgslam.mapping.insertion import new_gaussians, uncovered_mask
@@ -300,8 +300,12 @@ class Mapper:
     # ---------------------------------------------------------------------- persistence
     def save_ply(self, path: str | Path) -> None:
         """Writes the map as a 3DGS PLY (atomically)."""
+        write_gaussian_ply(path, self.map_arrays())
+
+    def map_arrays(self) -> GaussianArrays:
+        """A consistent copy of the map as numpy arrays (takes the lock: safe from any thread)."""
         with self._lock:
-            write_gaussian_ply(path, self.gaussian_map.to_arrays())
+            return self.gaussian_map.to_arrays()
 
     def state_dict(self) -> dict:
         """Everything needed to resume mapping bit-exactly: nested dicts and lists of tensors, arrays

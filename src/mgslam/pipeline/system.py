@@ -25,6 +25,7 @@ from mgslam.errors import DatasetError, MgslamError
 from mgslam.io.run_dir import RunDirectory
 from mgslam.mapping import Mapper
 from mgslam.pipeline.checkpoint import Checkpoint, CheckpointState
+from mgslam.pipeline.events import FrameTracked, MapUpdated, RunObserver
 from mgslam.pipeline.mapping_frames import MappingFrames
 from mgslam.pipeline.mapping_worker import MappingWorker
 from mgslam.pipeline.mesh_stage import run_mesh_stage
@@ -88,10 +89,18 @@ class SlamSystem:
         sequence: the input frames (undistorted; see :func:`mgslam.datasets.open_sequence`).
         config: the resolved configuration (saved as ``config.yaml``).
         run_dir: the output folder.
+        observers: told of every tracked frame and mapped keyframe (:mod:`mgslam.pipeline.events`).
     """
 
-    def __init__(self, sequence: Sequence, config: SlamConfig, run_dir: RunDirectory) -> None:
+    def __init__(
+        self,
+        sequence: Sequence,
+        config: SlamConfig,
+        run_dir: RunDirectory,
+        observers: tuple[RunObserver, ...] = (),
+    ) -> None:
         self.sequence = sequence
+        self.observers = tuple(observers)
         self.config = config
         self.run_dir = run_dir
         self.checkpoint = Checkpoint(run_dir.checkpoint_dir, config)
@@ -173,6 +182,9 @@ class SlamSystem:
             logger.warning("interrupted during %s: writing partial outputs and a checkpoint", self._stage)
             self._on_interrupt()
             raise
+        finally:
+            for observer in self.observers:
+                observer.run_finished()
         return self._summary if self._summary is not None else self._saved_summary()
 
     def _restore(self, resume: bool) -> None:
@@ -242,6 +254,7 @@ class SlamSystem:
         if self.mapper is not None:
             logger.info("final refinement")
             self._state.refine_stats = self.mapper.refine()
+            self._notify_map(self._worker.n_done if self._worker is not None else 0, final=True)
 
     def _final_outputs(self) -> None:
         """Stage ``outputs``: the trajectory, keyframes, map and the run's metrics; the run is complete."""
@@ -289,6 +302,7 @@ class SlamSystem:
                 state = dataclasses.replace(self._state, n_messages=n_done)
                 state.mapper_state = self.mapper.state_dict()
                 self.checkpoint.save(state)
+            self._notify_map(n_done)
 
         worker = MappingWorker(
             self.mapper,
@@ -309,6 +323,10 @@ class SlamSystem:
         start = time.perf_counter()
         result = self.tracker.track(frame)
         self._tracking_s += time.perf_counter() - start
+        if self.observers:
+            event = FrameTracked(index, frame, result, len(self.tracker.keyframes()))
+            for observer in self.observers:
+                observer.frame_tracked(event)
         if worker is not None:
             self._send_frame_to_map(frame, result, worker)
             self._send_pose_updates(worker)
@@ -321,6 +339,13 @@ class SlamSystem:
             track_ms=sum(result.timings_ms.values()),
             map_backlog=worker.backlog if worker is not None else 0,
         )
+
+    def _notify_map(self, n_done: int, *, final: bool = False) -> None:
+        """Tells the observers that the map changed (they take a snapshot when they need one)."""
+        if self.observers and self.mapper is not None:
+            event = MapUpdated(n_done, self.mapper.n_gaussians, self.mapper.map_arrays, final=final)
+            for observer in self.observers:
+                observer.map_updated(event)
 
     def _sample_memory(self, frame_index: int) -> None:
         """Records the process's resident memory beside what the map and its keyframes hold (MB)."""

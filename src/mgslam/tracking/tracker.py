@@ -68,6 +68,8 @@ class TrackResult:
             ``keyframe``, ``total``; ``local_mapping`` when it ran synchronously).
         line_segments_px: L×4 float32 fused line segments ``(x0, y0, x1, y1)`` of this frame in
             pixels (the mapper re-weights their pixels, paper eq. map loss); None for a lost frame.
+        tracked_points_px: M×2 float32 pixel positions of the keypoints matched to map points
+            (what a viewer draws over the frame); None for a lost frame.
     """
 
     world_from_cam: np.ndarray
@@ -78,6 +80,7 @@ class TrackResult:
     keyframe_id: int | None = None
     timings_ms: dict = field(default_factory=dict)
     line_segments_px: np.ndarray | None = None
+    tracked_points_px: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -256,6 +259,7 @@ class Tracker:
                 kf.id,
                 timings,
                 features.lines.endpoints_px,
+                _tracked_points_px(cur),
             )
 
         with self.timer.stage("track"):
@@ -308,6 +312,7 @@ class Tracker:
             None if kf is None else kf.id,
             timings,
             cur.features.lines.endpoints_px,
+            _tracked_points_px(cur),
         )
 
     def _unusable(self, frame: Frame) -> str | None:
@@ -818,3 +823,8 @@ class Tracker:
             table.n_found[cur.point_lm[cur.point_lm >= 0]] += 1
             ltable.n_found[cur.line_lm[cur.line_lm >= 0]] += 1
         return n_p, n_l
+
+
+def _tracked_points_px(cur: _Current) -> np.ndarray:
+    """M×2 float32 pixels of the current frame's keypoints matched to map points."""
+    return cur.features.points.keypoints_px[cur.point_lm >= 0].astype(np.float32, copy=False)

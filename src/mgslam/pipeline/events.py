@@ -1,0 +1,65 @@
+"""What a running :class:`~mgslam.pipeline.system.SlamSystem` tells its observers (a live viewer,
+a logger): one event per tracked frame, one per mapped keyframe, one at the end.
+
+Observers are called synchronously: ``frame_tracked`` on the tracking thread right after
+:meth:`Tracker.track`, ``map_updated`` on the mapping thread after a keyframe is mapped (and once
+more, on the caller's thread, after the final refinement). An observer must return at once (hand
+the event to its own thread) or it slows the run down; the events hold references, never copies.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from mgslam.io.ply_gaussians import GaussianArrays
+from mgslam.tracking import TrackResult
+from mgslam.types import Frame
+
+
+@dataclass(frozen=True)
+class FrameTracked:
+    """One frame went through tracking.
+
+    Attributes:
+        frame_index: index of the frame in the sequence.
+        frame: the measurement (rgb uint8 H×W×3, depth float32 metres); do not modify it.
+        result: the tracker's output (``world_from_cam`` 4×4 metres, state, tracked points and lines).
+        n_keyframes: keyframes the tracker holds after this frame.
+    """
+
+    frame_index: int
+    frame: Frame
+    result: TrackResult
+    n_keyframes: int
+
+
+@dataclass(frozen=True)
+class MapUpdated:
+    """The Gaussian map changed (a keyframe was mapped, or the final refinement ended).
+
+    Attributes:
+        n_keyframes_mapped: mapping messages processed so far.
+        n_gaussians: Gaussians in the map now.
+        snapshot: returns a copy of the map (takes the mapper's lock; call it from the observer's
+            own thread, as rarely as the display needs).
+        final: True for the map after the final refinement.
+    """
+
+    n_keyframes_mapped: int
+    n_gaussians: int
+    snapshot: Callable[[], GaussianArrays]
+    final: bool = False
+
+
+class RunObserver:
+    """Receives a run's events; every method is a no-op here, subclasses override what they use."""
+
+    def frame_tracked(self, event: FrameTracked) -> None:
+        """Called on the tracking thread after each tracked frame."""
+
+    def map_updated(self, event: MapUpdated) -> None:
+        """Called after each mapped keyframe and after the final refinement."""
+
+    def run_finished(self) -> None:
+        """Called once when the run's stages are done (or it was interrupted)."""
