@@ -33,6 +33,10 @@ BACKGROUND_TOLERANCE = 40
 DRAWN_FRACTION = 0.05
 
 
+#: viser's pop-up notices (e.g. "software WebGL rendering detected") are left out of screenshots.
+_HIDE_NOTIFICATIONS = ".mantine-Notifications-root { display: none !important; }"
+
+
 class BrowserError(MgslamError):
     """No headless browser or browser driver, or the page did not draw in time."""
 
@@ -116,6 +120,7 @@ def capture_page(
                 start = time.perf_counter()
                 page.goto(url, timeout=timeout_s * 1e3)
                 page.wait_for_selector("canvas", timeout=timeout_s * 1e3)
+                page.add_style_tag(content=_HIDE_NOTIFICATIONS)
                 load_s = time.perf_counter() - start
                 shot = _wait_until_drawn(page, start, timeout_s, min_drawn)
                 drawn_s = time.perf_counter() - start
