@@ -1,13 +1,16 @@
 """``report.html`` of a run: one self-contained page (inline CSS, PNGs embedded as base64).
 
-Sections: a warning when the run is partial (interrupted before its final outputs), the run summary
-(dataset, frames, keyframes, Gaussians, map size, timings per stage and the other figures of
-``metrics.json``), the pinned evaluation protocol, the trajectory against the ground truth (top
-view and ATE over time, :mod:`mgslam.eval.plots`) with its table, the rendering table per group of
-views, PSNR per keyframe, a grid of views (captured | rendered | rendered depth | colour error) for
-the worst, median and best sampled views and a held-out view, then one section per further part of
-the evaluation (:attr:`mgslam.eval.run_results.RunEvaluation.sections`), written by its function
-in :data:`SECTION_REPORTS` (a section without one is shown as its JSON).
+Sections: a warning when the run is partial (interrupted before its final outputs); the headline
+table (ATE, PSNR per group of views, tracking FPS, map size); the pictures (the viewer's screenshot
+``viewer.png`` when ``mgslam view --screenshot`` wrote one, the trajectory against the ground truth
+— top view and ATE over time, :mod:`mgslam.eval.plots` —, a grid of views (captured | rendered |
+rendered depth | colour error) for the worst, median and best sampled views and a held-out view,
+PSNR per keyframe); the pinned evaluation protocol; the trajectory and rendering tables with their
+notes; one section per further part of the evaluation
+(:attr:`mgslam.eval.run_results.RunEvaluation.sections`), written by its function in
+:data:`SECTION_REPORTS` (a section without one is shown as its JSON); last the run itself: dataset,
+timings per stage and the figures of ``metrics.json`` grouped by stage with units
+(:mod:`mgslam.eval.report_figures`).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from mgslam.eval.image import LPIPS_NOT_AVAILABLE
 from mgslam.eval.mesh_pictures import shaded_view
 from mgslam.eval.mesh_quality import run_mesh_files
 from mgslam.eval.plots import plot_trajectory_evaluation
+from mgslam.eval.report_figures import is_timing_table, stage_tables
 from mgslam.eval.run_evaluation import (
     RenderedView,
     RunFiles,
@@ -243,7 +247,74 @@ def _render_chosen(
 
 
 # ----------------------------------------------------------------------------------------- sections
-def _summary_section(evaluation: RunEvaluation, metrics: dict) -> str:
+def _headline_section(
+    evaluation: RunEvaluation, trajectory: TrajectoryEvaluation | None, metrics: dict
+) -> str:
+    """The few figures a reader looks for first: ATE, PSNR per group of views, speed, map size."""
+    rows = []
+    if trajectory is not None:
+        rows.append(["ATE RMSE, all frames", _fmt(trajectory.ate.stats.rmse * 100, 3), "cm"])
+        if trajectory.keyframe_ate is not None:
+            rows.append(["ATE RMSE, keyframes", _fmt(trajectory.keyframe_ate.stats.rmse * 100, 3), "cm"])
+    else:
+        rows.append(["ATE", "-", evaluation.trajectory_note or "no ground truth"])
+    if evaluation.rendering is not None:
+        for key, label in VIEW_GROUPS.items():
+            group = evaluation.rendering.groups[key]
+            if group.n:
+                rows.append([f"PSNR, {label} ({group.n})", _fmt(group.psnr_db, 2), "dB"])
+    run_metrics = _section(metrics, "run")
+    if "tracking_fps" in run_metrics:
+        rows.append(["tracking speed", _fmt(run_metrics["tracking_fps"], 1), "FPS"])
+    if "wall_s" in run_metrics:
+        rows.append(["run time (tracking to outputs)", _fmt(run_metrics["wall_s"], 1), "s"])
+    run = evaluation.run
+    rows.append(["Gaussians in map.ply", str(run.n_gaussians), ""])
+    rows.append(["map.ply size", "-" if run.map_ply_mb is None else _fmt(run.map_ply_mb, 2), "MB"])
+    added = _section(metrics, "structure").get("n_added")
+    if added is not None:
+        rows.append(["Gaussians added by structure completion", str(added), ""])
+    return "<h2>Headline</h2>\n" + _table(["", "value", "unit"], rows)
+
+
+def _section(metrics: dict, key: str) -> dict:
+    value = metrics.get(key)
+    return value if isinstance(value, dict) else {}
+
+
+def _pictures_section(
+    evaluation: RunEvaluation,
+    trajectory: TrajectoryEvaluation | None,
+    views: list[tuple[str, RenderedView]],
+    viewer_png: Path,
+) -> str:
+    """The viewer's screenshot, the trajectory figure, rendered next to captured, PSNR per keyframe."""
+    parts = ["<h2>Pictures</h2>"]
+    if viewer_png.is_file():
+        parts += [
+            "<h3>The run in mgslam view</h3>",
+            f"<p>{html.escape(viewer_png.name)}: the Gaussian map, the trajectory and the keyframes as "
+            "<code>mgslam view --screenshot</code> drew them (headless chromium).</p>",
+            _img(viewer_png.read_bytes(), "the run in mgslam view"),
+        ]
+    if trajectory is not None:
+        parts += [
+            "<h3>Trajectory against ground truth</h3>",
+            _img(trajectory_png(trajectory, evaluation.dataset.name), "trajectory and ATE"),
+        ]
+    if views:
+        rows = "; ".join(label for label, _ in views)
+        parts += [
+            "<h3>Rendered next to captured</h3>",
+            f"<p>Rows: {html.escape(rows)}.</p>",
+            _img(view_grid_png(views), "captured, rendered, depth and error"),
+        ]
+    if evaluation.rendering is not None:
+        parts += ["<h3>PSNR per keyframe</h3>", _img(psnr_png(evaluation), "PSNR per keyframe")]
+    return "\n".join(parts) if len(parts) > 1 else ""
+
+
+def _run_section(evaluation: RunEvaluation, metrics: dict) -> str:
     dataset, run = evaluation.dataset, evaluation.run
     camera = dataset.camera
     rows = [
@@ -258,25 +329,16 @@ def _summary_section(evaluation: RunEvaluation, metrics: dict) -> str:
         ["map.ply size", "no map.ply" if run.map_ply_mb is None else f"{run.map_ply_mb:.2f} MB"],
         ["evaluation time", f"{evaluation.elapsed_s:.1f} s"],
     ]
-    parts = ["<h2>Run summary</h2>", _table(["", "value"], rows)]
+    parts = ["<h2>The run</h2>", _table(["", "value"], rows)]
     timings = _timing_rows(metrics)
     if timings:
         parts += [
             "<h3>Timings per stage</h3>",
             _table(["stage", "count", "mean [ms]", "median [ms]", "p95 [ms]", "total [s]"], timings),
         ]
-    scalars = _scalar_rows(metrics)
-    if scalars:
-        parts += ["<h3>Other figures from metrics.json</h3>", _table(["key", "value"], scalars)]
+    for title, figures in stage_tables(metrics):
+        parts += [f"<h3>{html.escape(title)}</h3>", _table(["figure", "value", "unit"], figures)]
     return "\n".join(parts)
-
-
-def _is_timing(value) -> bool:
-    return isinstance(value, dict) and "mean_ms" in value
-
-
-def _is_timing_table(value) -> bool:
-    return isinstance(value, dict) and bool(value) and all(_is_timing(v) for v in value.values())
 
 
 def _timing_rows(metrics: dict, path: tuple[str, ...] = ()) -> list[list[str]]:
@@ -287,7 +349,7 @@ def _timing_rows(metrics: dict, path: tuple[str, ...] = ()) -> list[list[str]]:
     for key, value in metrics.items():
         if not path and key == "evaluation":
             continue
-        if _is_timing_table(value):
+        if is_timing_table(value):
             prefix = ".".join(k for k in (*path, key) if k not in ("timings", "timings_ms"))
             for stage, t in value.items():
                 rows.append(
@@ -302,21 +364,6 @@ def _timing_rows(metrics: dict, path: tuple[str, ...] = ()) -> list[list[str]]:
                 )
         elif isinstance(value, dict):
             rows += _timing_rows(value, (*path, key))
-    return rows
-
-
-def _scalar_rows(metrics: dict, path: tuple[str, ...] = ()) -> list[list[str]]:
-    """Numbers, strings and booleans of metrics down to three levels (dotted keys); timing
-    tables and the evaluation are left out."""
-    rows = []
-    for key, value in metrics.items():
-        if not path and key == "evaluation":
-            continue
-        if isinstance(value, dict):
-            if len(path) < 2 and not _is_timing_table(value):
-                rows += _scalar_rows(value, (*path, key))
-        elif isinstance(value, bool | int | float | str):
-            rows.append([".".join((*path, key)), _fmt(value, 4)])
     return rows
 
 
@@ -345,11 +392,10 @@ def _trajectory_section(evaluation: RunEvaluation, trajectory: TrajectoryEvaluat
     ]
     if evaluation.trajectory_note:
         parts.append(f'<p class="note">{html.escape(evaluation.trajectory_note)}</p>')
-    parts.append(_img(trajectory_png(trajectory, evaluation.dataset.name), "trajectory and ATE"))
     return "\n".join(parts)
 
 
-def _rendering_section(evaluation: RunEvaluation, views: list[tuple[str, RenderedView]]) -> str:
+def _rendering_section(evaluation: RunEvaluation) -> str:
     rendering = evaluation.rendering
     if rendering is None:
         return f'<h2>Rendering</h2>\n<p class="note">{html.escape(evaluation.rendering_note)}</p>'
@@ -406,16 +452,7 @@ def _rendering_section(evaluation: RunEvaluation, views: list[tuple[str, Rendere
             rows,
         ),
         *(f"<p>{html.escape(n)}</p>" for n in notes),
-        "<h3>PSNR per keyframe</h3>",
-        _img(psnr_png(evaluation), "PSNR per keyframe"),
     ]
-    if views:
-        rows = "; ".join(label for label, _ in views)
-        parts += [
-            "<h3>Rendered next to captured</h3>",
-            f"<p>Rows: {html.escape(rows)}.</p>",
-            _img(view_grid_png(views), "captured, rendered, depth and error"),
-        ]
     return "\n".join(parts)
 
 
@@ -530,15 +567,17 @@ def write_report(
             f"<h1>{html.escape(title)}</h1>",
             f'<p class="meta">{html.escape(str(run.root))} · generated {generated}</p>',
             _partial_banner(evaluation),
-            _summary_section(evaluation, metrics),
+            _headline_section(evaluation, trajectory, metrics),
+            _pictures_section(evaluation, trajectory, views, files.viewer_png),
             "<h2>Evaluation protocol</h2>",
             f"<pre>{html.escape(evaluation.protocol)}</pre>",
             _trajectory_section(evaluation, trajectory),
-            _rendering_section(evaluation, views),
+            _rendering_section(evaluation),
             *(
                 SECTION_REPORTS.get(section.key, _json_section)(section, run, sequence)
                 for section in evaluation.sections
             ),
+            _run_section(evaluation, metrics),
             "</body>",
             "</html>",
         ]

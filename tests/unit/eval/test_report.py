@@ -88,11 +88,11 @@ def test_report_is_valid_self_contained_html_with_its_images(report):
     page = _parse(path)
     assert page.external == []
     alts = [alt for _, alt in page.images]
-    assert alts == ["trajectory and ATE", "PSNR per keyframe", "captured, rendered, depth and error"]
+    assert alts == ["trajectory and ATE", "captured, rendered, depth and error", "PSNR per keyframe"]
     sizes = [_png(src).size for src, _ in page.images]
     assert all(w > 600 and h > 250 for w, h in sizes)
     # The view grid: 4 columns, one row per chosen view (worst, median, best, held-out).
-    assert sizes[2][1] > 0.6 * sizes[2][0]
+    assert sizes[1][1] > 0.6 * sizes[1][0]
     assert "style" in page.tags and page.tags.count("table") >= 5
 
 
@@ -101,7 +101,10 @@ def test_report_states_the_protocol_summary_tables_and_timings(report):
     text = " ".join(_parse(path).text)
     assert " ".join(EVALUATION_PROTOCOL.split()) in " ".join(text.split())
     for needle in (
-        "Run summary",
+        "Headline",
+        "ATE RMSE, all frames",
+        "PSNR, training views",
+        "The run",
         "Gaussians in map.ply",
         "475",
         "keyframes",
@@ -115,10 +118,12 @@ def test_report_states_the_protocol_summary_tables_and_timings(report):
         "tracking: features",
         "tracking: pose",
         "950.0",
-        "run.tracking_fps",
-        "mapping.ms_per_keyframe",
-        "123.4000",
-        "mapping.refine.iters",
+        "Run and tracking",
+        "tracking 3.200 FPS",
+        "Mapping",
+        "time per keyframe 123.400 ms",
+        "refine: iters 10",
+        "tracking speed 3.2 FPS",
         "worst",
         "PSNR per keyframe",
     ):
@@ -127,6 +132,19 @@ def test_report_states_the_protocol_summary_tables_and_timings(report):
     assert f"{ate_cm:.3f}" in text
     assert f"{evaluation.rendering.groups['training_views'].psnr_db:.2f}" in text
     assert "PARTIAL" not in text and "run state complete" in text
+
+
+def test_report_shows_the_viewer_screenshot_first_when_there_is_one(tmp_path, evaluated):
+    run, sequence, evaluation = evaluated
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    picture = Image.new("RGB", (320, 200), (250, 120, 0))
+    picture.save(copy / "viewer.png")
+    page = _parse(write_report(copy, evaluation, sequence))
+    assert [alt for _, alt in page.images][0] == "the run in mgslam view"
+    assert _png(page.images[0][0]).getpixel((5, 5)) == (250, 120, 0)
+    text = " ".join(page.text)
+    assert text.index("Headline") < text.index("The run in mgslam view") < text.index("Evaluation protocol")
 
 
 def test_report_is_written_atomically_and_can_read_the_evaluation_from_metrics(evaluated, report):
@@ -146,7 +164,7 @@ def test_report_without_ground_truth_says_so(tmp_path, evaluated):
     run_copy = shutil.copytree(run, tmp_path / "run")
     path = write_report(run_copy, evaluate_run(run_copy, bare), bare)
     page = _parse(path)
-    assert [alt for _, alt in page.images] == ["PSNR per keyframe", "captured, rendered, depth and error"]
+    assert [alt for _, alt in page.images] == ["captured, rendered, depth and error", "PSNR per keyframe"]
     text = " ".join(page.text)
     assert "no ground truth" in text and "no held-out views in the dataset" in text
 
