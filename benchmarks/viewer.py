@@ -128,7 +128,8 @@ def main() -> None:
     print(f"load average {os.getloadavg()}")
     command = f"benchmarks/viewer.py --frames {args.frames} --size {args.size} --repeats {args.repeats}"
     command += " --browser" if args.browser else ""
-    write_results(RESULTS, command, load_before, {"runs": runs, "summary": summary, "target_cost": TARGET_COST})
+    results = {"runs": runs, "summary": summary, "target_cost": TARGET_COST}
+    write_results(RESULTS, command, load_before, results)
 
 
 if __name__ == "__main__":

@@ -141,7 +141,7 @@ def test_report_shows_the_viewer_screenshot_first_when_there_is_one(tmp_path, ev
     picture = Image.new("RGB", (320, 200), (250, 120, 0))
     picture.save(copy / "viewer.png")
     page = _parse(write_report(copy, evaluation, sequence))
-    assert [alt for _, alt in page.images][0] == "the run in mgslam view"
+    assert page.images[0][1] == "the run in mgslam view"
     assert _png(page.images[0][0]).getpixel((5, 5)) == (250, 120, 0)
     text = " ".join(page.text)
     assert text.index("Headline") < text.index("The run in mgslam view") < text.index("Evaluation protocol")
