@@ -8,13 +8,12 @@ import dataclasses
 import logging
 import shlex
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 from mgslam.cli.bag_options import add_bag_arguments, bag_options, topics_line
 from mgslam.cli.options import check_at_least, check_seed
-from mgslam.cli.view import add_viewer_address_arguments, viewer_config
+from mgslam.cli.view import add_viewer_address_arguments, serve_until_interrupted, viewer_config
 from mgslam.config.slam import SLAM_PRESETS, SlamConfig, load_config, slam_preset
 from mgslam.errors import ConfigError
 
@@ -114,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
     if args.resume and args.overwrite:
         raise ConfigError("--resume and --overwrite contradict each other; choose one")
     config = resolve_config(args)
+    live = _live_viewer_config(args)
     sequence = open_sequence(
         args.data, depth_scale=config.dataset.depth_scale, undistort=config.dataset.undistort,
         strict=args.strict, bag=bag_options(args),
@@ -125,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
         prepare_run_folder(run_dir, resume=args.resume, overwrite=args.overwrite)
         with _RunLog(run_dir), _explain_write_failures(run_dir, config, args):
             try:
-                return _run_locked(args, config, sequence, run_dir)
+                return _run_locked(args, config, sequence, run_dir, live)
             except KeyboardInterrupt:
                 if config.mode == "realtime":
                     hint = "a realtime run cannot be resumed; start it again with --overwrite"
@@ -136,11 +136,11 @@ def run(args: argparse.Namespace) -> int:
                 raise
 
 
-def _run_locked(args: argparse.Namespace, config: SlamConfig, sequence, run_dir) -> int:
+def _run_locked(args: argparse.Namespace, config: SlamConfig, sequence, run_dir, live=None) -> int:
     from mgslam.pipeline.system import SlamSystem
 
     logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))
-    with _live_viewer(args, sequence) as observers:
+    with _live_viewer(live, sequence) as observers:
         system = SlamSystem(sequence, config, run_dir, observers=observers)
         evaluate = None if args.no_eval else (lambda: evaluate_and_report(run_dir.root, sequence, config))
         summary = system.run(resume=args.resume, show_progress=not args.no_progress, evaluate=evaluate)
@@ -150,37 +150,39 @@ def _run_locked(args: argparse.Namespace, config: SlamConfig, sequence, run_dir)
         print(summary.line())
         print(f"outputs in {run_dir.root}")
         if observers and sys.stdin.isatty():
-            _serve_until_interrupted(observers[0])
+            from mgslam.viewer.server import server_url
+
+            url = server_url(observers[0].server)
+            serve_until_interrupted(f"viewer: the run is done; the map stays at {url} until Ctrl-C")
     return 0
 
 
-@contextlib.contextmanager
-def _live_viewer(args: argparse.Namespace, sequence) -> Iterator[tuple]:
-    """``(LiveViewer,)`` with ``--viewer`` (its URL printed; stopped on exit), else ``()``."""
+def _live_viewer_config(args: argparse.Namespace):
+    """The ViewerConfig of ``--viewer`` (checked, and viser found, before anything is read), or None."""
     if not getattr(args, "viewer", False):
+        return None
+    from mgslam.viewer.server import import_viser
+
+    config = viewer_config(args.viewer_host, args.viewer_port)
+    import_viser()
+    return config
+
+
+@contextlib.contextmanager
+def _live_viewer(config, sequence) -> Iterator[tuple]:
+    """``(LiveViewer,)`` for a ViewerConfig (its URL printed; stopped on exit), ``()`` for None."""
+    if config is None:
         yield ()
         return
     from mgslam.viewer.live import LiveViewer
     from mgslam.viewer.server import server_url, start_server
 
-    config = viewer_config(args.viewer_host, args.viewer_port)
     viewer = LiveViewer(start_server(config, sequence.name), sequence.camera, config)
     print(f"viewer: {server_url(viewer.server)}", flush=True)
     try:
         yield (viewer,)
     finally:
         viewer.close()
-
-
-def _serve_until_interrupted(viewer) -> None:
-    from mgslam.viewer.server import server_url
-
-    print(f"viewer: the run is done; the map stays at {server_url(viewer.server)} until Ctrl-C", flush=True)
-    try:
-        while True:
-            time.sleep(3600)
-    except KeyboardInterrupt:
-        print("viewer stopped")
 
 
 def prepare_run_folder(run_dir, *, resume: bool, overwrite: bool) -> None:

@@ -88,15 +88,20 @@ def run(args: argparse.Namespace) -> int:
             print(f"note: {note}")
         if target is not None:
             return _screenshot(url, target)
-        print(f"viewer: {url}  (Ctrl-C to stop)", flush=True)
-        try:
-            while True:
-                time.sleep(3600)
-        except KeyboardInterrupt:
-            print("viewer stopped")
-            return 0
+        serve_until_interrupted(f"viewer: {url}  (Ctrl-C to stop)")
+        return 0
     finally:
         server.stop()
+
+
+def serve_until_interrupted(message: str) -> None:
+    """Prints ``message`` and keeps the process (and its viewer threads) alive until Ctrl-C."""
+    print(message, flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        print("viewer stopped")
 
 
 def _screenshot(url: str, target: Path) -> int:

@@ -39,7 +39,7 @@ class MapUpdated:
     """The Gaussian map changed (a keyframe was mapped, or the final refinement ended).
 
     Attributes:
-        n_keyframes_mapped: mapping messages processed so far.
+        n_keyframes_mapped: keyframes (and mapping frames) this process has mapped so far.
         n_gaussians: Gaussians in the map now.
         snapshot: returns a copy of the map (takes the mapper's lock; call it from the observer's
             own thread, as rarely as the display needs).

@@ -254,7 +254,7 @@ class SlamSystem:
         if self.mapper is not None:
             logger.info("final refinement")
             self._state.refine_stats = self.mapper.refine()
-            self._notify_map(self._worker.n_done if self._worker is not None else 0, final=True)
+            self._notify_map(len(self._worker.keyframe_stats) if self._worker is not None else 0, final=True)
 
     def _final_outputs(self) -> None:
         """Stage ``outputs``: the trajectory, keyframes, map and the run's metrics; the run is complete."""
@@ -302,7 +302,7 @@ class SlamSystem:
                 state = dataclasses.replace(self._state, n_messages=n_done)
                 state.mapper_state = self.mapper.state_dict()
                 self.checkpoint.save(state)
-            self._notify_map(n_done)
+            self._notify_map(len(worker.keyframe_stats))
 
         worker = MappingWorker(
             self.mapper,
@@ -340,10 +340,10 @@ class SlamSystem:
             map_backlog=worker.backlog if worker is not None else 0,
         )
 
-    def _notify_map(self, n_done: int, *, final: bool = False) -> None:
+    def _notify_map(self, n_mapped: int, *, final: bool = False) -> None:
         """Tells the observers that the map changed (they take a snapshot when they need one)."""
         if self.observers and self.mapper is not None:
-            event = MapUpdated(n_done, self.mapper.n_gaussians, self.mapper.map_arrays, final=final)
+            event = MapUpdated(n_mapped, self.mapper.n_gaussians, self.mapper.map_arrays, final=final)
             for observer in self.observers:
                 observer.map_updated(event)
 

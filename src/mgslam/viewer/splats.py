@@ -48,7 +48,7 @@ def splats_from_arrays(arrays: GaussianArrays) -> Splats:
     opacities from logits."""
     rotation = quat_xyzw_to_matrix(arrays.quats_xyzw) if len(arrays) else np.zeros((0, 3, 3))
     variance = np.exp(2.0 * arrays.log_scales.astype(np.float64))
-    covariances = np.einsum("nij,nj,nkj->nik", rotation, variance, rotation)
+    covariances = (rotation * variance[:, None, :]) @ rotation.transpose(0, 2, 1)
     opacity = 1.0 / (1.0 + np.exp(-arrays.opacity_logits.astype(np.float64)))
     return Splats(
         centers=np.ascontiguousarray(arrays.means, np.float32),
