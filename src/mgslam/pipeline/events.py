@@ -41,8 +41,9 @@ class MapUpdated:
     Attributes:
         n_keyframes_mapped: keyframes (and mapping frames) this process has mapped so far.
         n_gaussians: Gaussians in the map now.
-        snapshot: returns a copy of the map (takes the mapper's lock; call it from the observer's
-            own thread, as rarely as the display needs).
+        snapshot: returns a copy of the map. It takes the mapper's lock: called in the callback
+            (between two keyframes) it does not wait; from another thread it waits while a keyframe
+            is being mapped.
         final: True for the map after the final refinement.
     """
 

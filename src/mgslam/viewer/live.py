@@ -1,13 +1,15 @@
 """``mgslam run --viewer``: the map, the current frame with its tracked points and lines, and the
 trajectory growing, while the run goes on.
 
-:class:`LiveViewer` is a :class:`~mgslam.pipeline.events.RunObserver`. Its callbacks only store
-references under a lock and wake its own drawing thread, which redraws at most
-``frame_rate_hz`` times a second (the current frame, the camera, the trajectory, the new keyframes'
-frusta) and sends a copy of the Gaussian map at most every ``map_every_s`` seconds (and the final
-map once). Frames that arrive between two redraws are not drawn, only counted; tracking never
-waits for the browser. Keyframe frusta stay where the keyframes were first placed (later bundle
-adjustment moves are not redrawn).
+:class:`LiveViewer` is a :class:`~mgslam.pipeline.events.RunObserver`. Its frame callback only
+stores references under a lock and wakes its own drawing thread, which redraws at most
+``frame_rate_hz`` times a second (the current frame, the camera, the trajectory, the new
+keyframes' frusta); frames that arrive between two redraws are not drawn, and tracking never
+waits for the browser. The Gaussian map is copied at most every ``map_every_s`` seconds (and once
+at the end) in the mapping thread's callback, between two keyframes, where the mapper's lock is
+free (a copy of 100k Gaussians takes milliseconds; waiting for the lock from the drawing thread
+would stall it for a whole keyframe), then converted and sent by the drawing thread. Keyframe
+frusta stay where the keyframes were first placed (later bundle adjustment moves are not redrawn).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from collections import Counter
 import numpy as np
 
 from mgslam.config.viewer import ViewerConfig
+from mgslam.io.ply_gaussians import GaussianArrays
 from mgslam.pipeline.events import FrameTracked, MapUpdated, RunObserver
 from mgslam.types import Camera
 from mgslam.viewer.overlay import tracking_overlay
@@ -53,8 +56,8 @@ class LiveViewer(RunObserver):
         self._frame: FrameTracked | None = None
         self._poses: list[np.ndarray] = []
         self._new_keyframes: list[tuple[np.ndarray, np.ndarray]] = []
-        self._map: MapUpdated | None = None
-        self._map_sent_at = -np.inf
+        self._map: GaussianArrays | None = None
+        self._map_taken_at = -np.inf
         self._framed = False
         self._status = server.gui.add_markdown("waiting for the first frame")
         blank = np.zeros((round(config.image_width_px * camera.height / camera.width),
@@ -73,9 +76,17 @@ class LiveViewer(RunObserver):
         self._wake.set()
 
     def map_updated(self, event: MapUpdated) -> None:
+        now = time.perf_counter()
+        if not event.final and now - self._map_taken_at < self.config.map_every_s:
+            return
+        self._map_taken_at = now
+        try:
+            arrays = event.snapshot()
+        except Exception:  # the viewer must never stop the mapping thread
+            logger.exception("live viewer: copying the map failed")
+            return
         with self._lock:
-            if self._map is None or not self._map.final:
-                self._map = event
+            self._map = arrays
         self._wake.set()
 
     def run_finished(self) -> None:
@@ -83,7 +94,7 @@ class LiveViewer(RunObserver):
         self._stop.set()
         self._wake.set()
         self._thread.join()
-        self._draw_safely(force_map=True)
+        self._draw_safely()
 
     def close(self) -> None:
         """Stops drawing and the server."""
@@ -102,21 +113,21 @@ class LiveViewer(RunObserver):
             if self._stop.is_set():
                 return
             start = time.perf_counter()
-            self._draw_safely(force_map=False)
+            self._draw_safely()
             self._stop.wait(max(0.0, period - (time.perf_counter() - start)))
 
-    def _draw_safely(self, *, force_map: bool) -> None:
+    def _draw_safely(self) -> None:
         try:
-            self._draw_pending(force_map=force_map)
+            self._draw_pending()
         except Exception:  # a failure to draw must never stop the run
             logger.exception("live viewer: drawing failed")
 
-    def _draw_pending(self, *, force_map: bool) -> None:
+    def _draw_pending(self) -> None:
         with self._lock:
             frame, self._frame = self._frame, None
             keyframes, self._new_keyframes = self._new_keyframes, []
             poses = list(self._poses)
-            map_event = self._map
+            arrays, self._map = self._map, None
         scene = self.server.scene
         for pose, rgb in keyframes:
             image = thumbnail(rgb, self.config.image_width_px // 2)
@@ -125,16 +136,9 @@ class LiveViewer(RunObserver):
             self.drawn["keyframes"] += 1
         if frame is not None:
             self._draw_frame(frame, poses)
-        due = time.perf_counter() - self._map_sent_at >= self.config.map_every_s
-        if map_event is not None and (due or force_map or map_event.final):
-            with self._lock:
-                if self._map is map_event:
-                    self._map = None
-            self._map_sent_at = time.perf_counter()
-            splats = splats_from_arrays(map_event.snapshot())
-            if len(splats):
-                draw_splats(scene, "/map", splats)
-                self.drawn["maps"] += 1
+        if arrays is not None and len(arrays):
+            draw_splats(scene, "/map", splats_from_arrays(arrays))
+            self.drawn["maps"] += 1
 
     def _draw_frame(self, event: FrameTracked, poses: list[np.ndarray]) -> None:
         result = event.result
