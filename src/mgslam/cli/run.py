@@ -13,6 +13,7 @@ from pathlib import Path
 
 from mgslam.cli.bag_options import add_bag_arguments, bag_options, topics_line
 from mgslam.cli.options import check_at_least, check_seed
+from mgslam.cli.view import add_viewer_address_arguments, serve_until_interrupted, viewer_config
 from mgslam.config.slam import SLAM_PRESETS, SlamConfig, load_config, slam_preset
 from mgslam.errors import ConfigError
 
@@ -27,6 +28,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "ground truth when it exists and writes report.html. Outputs go to --out (default runs/<name>).",
     )
     add_run_arguments(parser)
+    parser.add_argument(
+        "--viewer", action="store_true",
+        help="show the map, the current frame and the trajectory live in the web viewer (URL printed)",
+    )
+    add_viewer_address_arguments(parser, "--viewer-host", "--viewer-port")
     parser.set_defaults(handler=run)
 
 
@@ -114,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
     if args.resume and args.overwrite:
         raise ConfigError("--resume and --overwrite contradict each other; choose one")
     config = resolve_config(args)
+    live = _live_viewer_config(args)
     sequence = open_sequence(
         args.data, depth_scale=config.dataset.depth_scale, undistort=config.dataset.undistort,
         strict=args.strict, bag=bag_options(args),
@@ -125,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
         prepare_run_folder(run_dir, resume=args.resume, overwrite=args.overwrite)
         with _RunLog(run_dir), _explain_write_failures(run_dir, config, args):
             try:
-                return _run_locked(args, config, sequence, run_dir)
+                return _run_locked(args, config, sequence, run_dir, live)
             except KeyboardInterrupt:
                 if config.mode == "realtime":
                     hint = "a realtime run cannot be resumed; start it again with --overwrite"
@@ -136,19 +143,53 @@ def run(args: argparse.Namespace) -> int:
                 raise
 
 
-def _run_locked(args: argparse.Namespace, config: SlamConfig, sequence, run_dir) -> int:
+def _run_locked(args: argparse.Namespace, config: SlamConfig, sequence, run_dir, live=None) -> int:
     from mgslam.pipeline.system import SlamSystem
 
     logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))
-    system = SlamSystem(sequence, config, run_dir)
-    evaluate = None if args.no_eval else (lambda: evaluate_and_report(run_dir.root, sequence, config))
-    summary = system.run(resume=args.resume, show_progress=not args.no_progress, evaluate=evaluate)
-    if not system.stages_run:
-        print(f"{run_dir.root}: the run is already complete; nothing to resume")
-        return 0
-    print(summary.line())
-    print(f"outputs in {run_dir.root}")
+    with _live_viewer(live, sequence) as observers:
+        system = SlamSystem(sequence, config, run_dir, observers=observers)
+        evaluate = None if args.no_eval else (lambda: evaluate_and_report(run_dir.root, sequence, config))
+        summary = system.run(resume=args.resume, show_progress=not args.no_progress, evaluate=evaluate)
+        if not system.stages_run:
+            print(f"{run_dir.root}: the run is already complete; nothing to resume")
+            return 0
+        print(summary.line())
+        print(f"outputs in {run_dir.root}")
+        if observers and sys.stdin.isatty():
+            from mgslam.viewer.server import server_url
+
+            url = server_url(observers[0].server)
+            serve_until_interrupted(f"viewer: the run is done; the map stays at {url} until Ctrl-C")
     return 0
+
+
+def _live_viewer_config(args: argparse.Namespace):
+    """The ViewerConfig of ``--viewer`` (checked, and viser found, before anything is read), or None."""
+    if not getattr(args, "viewer", False):
+        return None
+    from mgslam.viewer.server import import_viser
+
+    config = viewer_config(args.viewer_host, args.viewer_port)
+    import_viser()
+    return config
+
+
+@contextlib.contextmanager
+def _live_viewer(config, sequence) -> Iterator[tuple]:
+    """``(LiveViewer,)`` for a ViewerConfig (its URL printed; stopped on exit), ``()`` for None."""
+    if config is None:
+        yield ()
+        return
+    from mgslam.viewer.live import LiveViewer
+    from mgslam.viewer.server import server_url, start_server
+
+    viewer = LiveViewer(start_server(config, sequence.name), sequence.camera, config)
+    print(f"viewer: {server_url(viewer.server)}", flush=True)
+    try:
+        yield (viewer,)
+    finally:
+        viewer.close()
 
 
 def prepare_run_folder(run_dir, *, resume: bool, overwrite: bool) -> None:
