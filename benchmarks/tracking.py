@@ -47,11 +47,13 @@ from mgslam.tracking import STATE_LOST, Tracker
 RESULTS = Path(__file__).resolve().parent / "results" / "tracking.json"
 DATA = Path(os.environ.get("MGSLAM_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 CACHE = Path(os.environ.get("MGSLAM_BENCH_CACHE", "/tmp/mgslam-bench-synth"))
-#: ../shared/data/README.md: ATE (cm) and ms/frame of the peers on the same frames, 2 cores
-#: (ORB-SLAM2 on icl_office_kt0: 18.6-22.0 ms, the middle kept here).
+#: ../shared/data/README.md: ATE (cm) and ms/frame of the peers on the same frames, 2 cores, quiet
+#: machine (ORB-SLAM2: 1.70 cm (1.2-2.2 over runs) and 18.6-22.0 ms on icl_office_kt0, the middle
+#: kept here; 2.38 cm (2.4-3.7) and 23.9 ms on tum_fr1_rpy). Best peer: ManhattanSLAM and Open3D
+#: RGB-D odometry on icl_office_kt0 (0.88 cm), ORB-SLAM2 on tum_fr1_rpy.
 REFERENCE = {
-    "icl_office_kt0": {"orbslam2_ate_cm": 2.21, "orbslam2_ms": 20.3, "best_ate_cm": 0.88},
-    "tum_fr1_rpy": {"orbslam2_ate_cm": 3.73, "orbslam2_ms": 23.9, "best_ate_cm": 3.73},
+    "icl_office_kt0": {"orbslam2_ate_cm": 1.70, "orbslam2_ms": 20.3, "best_ate_cm": 0.88},
+    "tum_fr1_rpy": {"orbslam2_ate_cm": 2.38, "orbslam2_ms": 23.9, "best_ate_cm": 2.38},
 }
 SYNTH_PRESETS = ("room", "textureless")
 HARD_PRESETS = ("bare", "bare_fast")
