@@ -205,9 +205,19 @@ void bind_optim(nb::module_& m) {
          Flags point_inlier, CArr<2> lines_in_world, CArr<2> line_obs_2d, CArr<1> line_info_2d, CArr<2> line_obs_3d,
          CArr<1> line_info_3d, Flags line_inlier, const DepthSettings& depth_cfg, CFloat2 depth_points,
          CFloat2 depth_normals, CFloat1 depth_sigma, CInt depth_level, CFloat4 target_vertex, CFloat4 target_normal, CFloat3 target_sigma,
-         CPoses kf_from_world, CArr<1> target_intrinsics) {
+         CPoses kf_from_world, CArr<1> target_intrinsics, CArr<2> prior_cam_from_world, CArr<2> prior_info) {
         const int64_t n = points_in_world.shape(0), l = lines_in_world.shape(0);
         require(cam_from_world.shape(0) == 4 && cam_from_world.shape(1) == 4, "optimize_pose: cam_from_world must be 4x4");
+        PosePrior prior;
+        prior.enabled = prior_cam_from_world.shape(0) > 0;
+        if (prior.enabled) {
+          require(prior_cam_from_world.shape(0) == 4 && prior_cam_from_world.shape(1) == 4 &&
+                      prior_info.shape(0) == 6 && prior_info.shape(1) == 6,
+                  "optimize_pose: the pose prior must be 4x4 with a 6x6 information (or both empty)");
+          read_pose(prior_cam_from_world.data(), prior.R, prior.t);
+          for (int a = 0; a < 6; ++a)
+            for (int b = 0; b < 6; ++b) prior.info(a, b) = prior_info(a, b);
+        }
         require(points_in_world.shape(1) == 3 && point_obs.shape(0) == n && point_obs.shape(1) == 3 &&
                     point_info.shape(0) == n && point_inlier.shape(0) == n,
                 "optimize_pose: point arrays must be N x 3, N x 3 (u, v, u_r), N, N");
@@ -237,7 +247,7 @@ void bind_optim(nb::module_& m) {
         Vec3 t;
         read_pose(cam_from_world.data(), R, t);
         const OptimStats st =
-            optimize_pose(s, blocks, lms.data(), R, t, static_cast<int>(n + l), owners.data(), &depth);
+            optimize_pose(s, blocks, lms.data(), R, t, static_cast<int>(n + l), owners.data(), &depth, &prior);
         write_pose(R, t, cam_from_world.data());
         for (int64_t i = 0; i < n; ++i) point_inlier(i) = owners[i];
         for (int64_t i = 0; i < l; ++i) line_inlier(i) = owners[n + i];
@@ -250,8 +260,9 @@ void bind_optim(nb::module_& m) {
       nb::arg("depth_settings"), nb::arg("depth_points"), nb::arg("depth_normals"), nb::arg("depth_sigma"),
       nb::arg("depth_level"),
       nb::arg("target_vertex"), nb::arg("target_normal"), nb::arg("target_sigma"), nb::arg("kf_from_world"),
-      nb::arg("target_intrinsics"),
-      "Pose-only LM (float64 arrays; the dense depth term float32, empty = off; see "
+      nb::arg("target_intrinsics"), nb::arg("prior_cam_from_world"), nb::arg("prior_info"),
+      "Pose-only LM (float64 arrays; the dense depth term float32, empty = off; the pose prior 4x4 and "
+      "6x6, empty = off; see "
       "mgslam.ops.optim.optimize_pose). Writes cam_from_world and the inlier flags in place; returns a dict "
       "of statistics.");
 

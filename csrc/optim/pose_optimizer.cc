@@ -38,11 +38,26 @@ double accumulate(const Settings& s, const std::vector<Block>& blocks, const std
   return cost;
 }
 
+// Adds the pose prior's cost, and its H and g when given, at (R, t).
+double accumulate_prior(const PosePrior& p, const Mat3& R, const Vec3& t, Mat6* H, Vec6* g) {
+  const Mat3 dR = R * p.R.transpose();
+  const Eigen::AngleAxisd aa(dR);
+  Vec6 e;
+  e.head<3>() = t - dR * p.t;
+  e.tail<3>() = aa.angle() * aa.axis();
+  const Vec6 info_e = p.info * e;
+  if (H) *H += p.info;
+  if (g) *g += info_e;
+  return 0.5 * e.dot(info_e);
+}
+
 }  // namespace
 
 OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, const Vec3* lms, Mat3& R, Vec3& t,
-                         int n_owners, uint8_t* owner_inlier, const DepthTerm* depth_term) {
+                         int n_owners, uint8_t* owner_inlier, const DepthTerm* depth_term,
+                         const PosePrior* pose_prior) {
   OptimStats st;
+  const PosePrior* prior = pose_prior && pose_prior->enabled ? pose_prior : nullptr;
   const DepthTerm* depth = depth_term && depth_term->enabled() ? depth_term : nullptr;
   std::vector<uint8_t> candidate(blocks.size()), active(blocks.size());
   for (size_t i = 0; i < blocks.size(); ++i) candidate[i] = active[i] = owner_inlier[blocks[i].owner] != 0;
@@ -53,6 +68,7 @@ OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, co
     Mat6 H, H_new;
     Vec6 g, g_new;
     double cost = accumulate(s, blocks, active, lms, R, t, robust, &H, &g, depth, level);
+    if (prior) cost += accumulate_prior(*prior, R, t, &H, &g);
     if (round == 0) st.initial_cost = cost;
     double lambda = 1e-5 * std::max(1.0, H.diagonal().maxCoeff());
     for (int it = 0; it < s.iterations; ++it) {
@@ -66,8 +82,9 @@ OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, co
         Mat3 R_new = R;
         Vec3 t_new = t;
         apply_left_twist(step, R_new, t_new);
-        const double cost_new =
+        double cost_new =
             accumulate(s, blocks, active, lms, R_new, t_new, robust, &H_new, &g_new, depth, level);
+        if (prior) cost_new += accumulate_prior(*prior, R_new, t_new, &H_new, &g_new);
         if (cost_new <= cost) {
           accepted = true;
           converged = cost - cost_new <= kRelativeDecrease * cost;
@@ -92,11 +109,11 @@ OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, co
       active[i] = ev.valid && ev.chi2 <= chi2_threshold(s, blocks[i]);
       n_active += active[i];
     }
-    if (n_active < 3 && !depth) break;
+    if (n_active < 3 && !depth && !prior) break;
   }
   report_owners(blocks, candidate, active, n_owners, owner_inlier, st);
   // How well the final inliers determine the pose: the smallest eigenvalue of J^T W J (plain
-  // least-squares weights, dense term at level 0).
+  // least-squares weights, dense term at level 0; the prior left out).
   Mat6 H;
   Vec6 g;
   accumulate(s, blocks, active, lms, R, t, false, &H, &g, depth, 0, &st.depth_inliers, &st.depth_points);

@@ -198,8 +198,20 @@ inline void report_owners(const std::vector<Block>& blocks, const std::vector<ui
 
 // Pose-only optimisation (landmarks fixed); R, t = cam_from_world, in/out. With a dense depth
 // term (depth_term.h) its residuals join the same LM problem; the sparse blocks may then be empty.
+// A Gaussian prior on the pose (the motion model's prediction): residual e = (rho, phi) ~ the
+// left twist log(cam_from_world * inv(prior)), linearised with d e / d xi = I, cost e^T info e / 2
+// (not robust). It steers the directions the data leave undetermined (a plain wall seen by the
+// dense term alone) and is left out of OptimStats::min_eigenvalue, which measures the data alone.
+struct PosePrior {
+  bool enabled = false;
+  Mat3 R = Mat3::Identity();  // prior cam_from_world rotation
+  Vec3 t = Vec3::Zero();      // prior cam_from_world translation (m)
+  Mat6 info = Mat6::Zero();   // information of (rho [m], phi [rad])
+};
+
 OptimStats optimize_pose(const Settings& s, const std::vector<Block>& blocks, const Vec3* lms, Mat3& R, Vec3& t,
-                         int n_owners, uint8_t* owner_inlier, const DepthTerm* depth = nullptr);
+                         int n_owners, uint8_t* owner_inlier, const DepthTerm* depth = nullptr,
+                         const PosePrior* prior = nullptr);
 
 // Local bundle adjustment over poses (R[i], t[i] = cam_from_world of pose i; fixed[i] != 0 keeps
 // it) and landmarks lms (world frame, in/out). Landmark normal equations are eliminated by the

@@ -44,6 +44,18 @@ class DepthTermConfig:
         0.5, "a pose from depth alone (few features) needs this fraction of the source points as inliers"
     )
 
+    motion_prior_sigma_m: float = doc_field(
+        0.006,
+        "where the term joins, the motion model's prediction is a prior of the pose with this sigma per "
+        "translation axis and frame since the last tracked one (the constant-velocity prediction of "
+        "bare_fast seed 1 errs 0.21 cm median, 0.56 cm p95, 1.2 cm at most); it holds the directions "
+        "a plain wall leaves undetermined",
+    )
+    motion_prior_sigma_deg: float = doc_field(
+        1.5,
+        "... and this sigma per rotation axis and frame (hand tremor: 0.55 deg median, 1.0 deg p95, 1.5 deg "
+        "at most on bare_fast seed 1)",
+    )
     min_init_points: int = doc_field(
         20, "with the depth term, the map starts at the first frame with this many points with depth"
     )
@@ -69,6 +81,8 @@ class DepthTermConfig:
             self.kept_keyframes >= self.target_keyframes, o, "kept_keyframes", "must be >= target_keyframes"
         )
         check(self.weight > 0, o, "weight", f"must be > 0, got {self.weight}")
+        for name in ("motion_prior_sigma_m", "motion_prior_sigma_deg"):
+            check(getattr(self, name) > 0, o, name, f"must be > 0, got {getattr(self, name)}")
         check(self.gate_m > 0, o, "gate_m", f"must be > 0, got {self.gate_m}")
         check(0 <= self.min_depth_m < self.max_depth_m, o, "max_depth_m", "must exceed min_depth_m >= 0")
         check(

@@ -175,6 +175,30 @@ def empty_depth() -> DepthProblem:
     )
 
 
+@dataclass(frozen=True)
+class PosePrior:
+    """A Gaussian prior on the pose of :func:`optimize_pose` (the motion model's prediction).
+
+    Residual ``(rho, phi)``: the left twist ``log(cam_from_world @ inv(prior))`` (metres, radians),
+    linearised with the identity Jacobian; cost ``e^T information e / 2``, not robust. It holds the
+    directions the data leave undetermined and is left out of ``stats["min_eigenvalue"]``.
+
+    Attributes:
+        cam_from_world: 4×4 float64 prior pose.
+        information: 6×6 float64 information of ``(rho, phi)`` (1/m², 1/rad²).
+    """
+
+    cam_from_world: np.ndarray
+    information: np.ndarray
+
+    @staticmethod
+    def isotropic(cam_from_world: np.ndarray, sigma_m: float, sigma_rad: float) -> PosePrior:
+        """A prior with independent sigmas: ``sigma_m`` per translation axis, ``sigma_rad`` per
+        rotation axis."""
+        info = np.diag([sigma_m**-2] * 3 + [sigma_rad**-2] * 3)
+        return PosePrior(np.asarray(cam_from_world, np.float64), info)
+
+
 @dataclass
 class PointObservations:
     """Point correspondences of one frame (pose optimisation) or many (BA, with ``index``).
@@ -274,6 +298,7 @@ def optimize_pose(
     line_use: np.ndarray | None = None,
     depth: DepthProblem | None = None,
     depth_settings: DepthSettings | None = None,
+    prior: PosePrior | None = None,
 ) -> tuple[np.ndarray, OptimResult]:
     """Pose-only Levenberg-Marquardt with Huber loss and chi-square rejection rounds (native).
 
@@ -284,6 +309,7 @@ def optimize_pose(
         lines_in_world: M×6 line landmarks ``(P, Q)`` in the world frame matched to ``lines``.
         point_use, line_use: optional N / M flags, 0 = leave the observation out.
         depth: the dense point-to-plane term (None = off); depth_settings: its settings.
+        prior: a Gaussian prior on the pose (None = off), see :class:`PosePrior`.
 
     Returns:
         ``(cam_from_world, result)``: the optimised 4×4 pose and inlier flags (bool, N and M; a
@@ -304,6 +330,14 @@ def optimize_pose(
     p_flags = _flags(point_use, pts.shape[0], "point_use")
     l_flags = _flags(line_use, lns.shape[0], "line_use")
     dense = (depth or empty_depth()).arrays()
+    if prior is None:
+        prior_pose, prior_info = np.zeros((0, 0)), np.zeros((0, 0))
+    else:
+        prior_pose = np.ascontiguousarray(prior.cam_from_world, dtype=np.float64)
+        prior_info = np.ascontiguousarray(prior.information, dtype=np.float64)
+        if prior_pose.shape != (4, 4) or prior_info.shape != (6, 6):
+            shapes = f"{prior_pose.shape}, {prior_info.shape}"
+            raise ValueError(f"the pose prior must be 4×4 with a 6×6 information, got {shapes}")
     stats = core().optimize_pose(
         settings.native(),
         pose,
@@ -319,6 +353,8 @@ def optimize_pose(
         l_flags,
         (depth_settings or DepthSettings()).native(),
         *dense,
+        prior_pose,
+        prior_info,
     )
     return pose, OptimResult(p_flags.astype(bool), l_flags.astype(bool), dict(stats))
 

@@ -28,7 +28,7 @@ from mgslam.features import (
 )
 from mgslam.features.matching import project_points, rotation_consistent
 from mgslam.geometry import invert, transform_points
-from mgslam.ops.optim import optimize_pose, search_by_projection
+from mgslam.ops.optim import PosePrior, optimize_pose, search_by_projection
 from mgslam.tracking.depth_alignment import DepthMaps, DepthSources, depth_settings, depth_sources
 from mgslam.tracking.history import TrajectoryHistory
 from mgslam.tracking.keyframe_policy import KeyframeEvidence, need_keyframe
@@ -461,13 +461,14 @@ class Tracker:
 
     # ---- pose estimation ----
 
-    def _optimise(self, cur: _Current, start: np.ndarray) -> tuple[int, int]:
+    def _optimise(self, cur: _Current, start: np.ndarray, with_prior: bool = True) -> tuple[int, int]:
         """Pose optimisation over the current associations; drops outliers.
 
         Points and lines first; where they track the frame weakly (fewer inliers than
         ``depth.max_feature_inliers``, or an ill-conditioned problem), the same problem again from
-        ``start`` with the dense depth term. Returns the point and line landmark inliers
-        (temporary visual-odometry points help the pose but are not counted).
+        ``start`` with the dense depth term and, when ``with_prior`` and the motion model is usable,
+        its prediction as a pose prior (:meth:`_motion_prior`). Returns the point and line landmark
+        inliers (temporary visual-odometry points help the pose but are not counted).
         """
         pi = np.flatnonzero(cur.point_lm >= 0)
         li = np.flatnonzero(cur.line_lm >= 0)
@@ -492,7 +493,10 @@ class Tracker:
         if weak and self._depth is not None:
             depth = self._depth_problem(cur, start)
             if depth is not None:
-                pose, result = optimize_pose(*problem, depth=depth, depth_settings=self._depth_settings)
+                prior = self._motion_prior(cur.index) if with_prior else None
+                pose, result = optimize_pose(
+                    *problem, depth=depth, depth_settings=self._depth_settings, prior=prior
+                )
         cur.solve_stats = result.stats
         map_inlier, vo_inlier = result.point_inlier[: len(pi)], result.point_inlier[len(pi) :]
         cur.point_lm[pi[~map_inlier]] = -1
@@ -500,6 +504,19 @@ class Tracker:
         cur.vo_index, cur.vo_in_world = cur.vo_index[vo_inlier], cur.vo_in_world[vo_inlier]
         cur.cam_from_world = pose
         return int(map_inlier.sum()), int(result.line_inlier.sum())
+
+    def _motion_prior(self, index: int) -> PosePrior | None:
+        """The motion model's prediction of frame ``index`` as a pose prior whose sigmas grow with
+        the frames since the last tracked one; None when the motion model is not usable."""
+        if self._last is None or not self._motion.usable(self._last.index, index):
+            return None
+        gap = index - self._last.index
+        c = self.config.depth
+        return PosePrior.isotropic(
+            self._predicted(index),
+            gap * c.motion_prior_sigma_m,
+            gap * np.deg2rad(c.motion_prior_sigma_deg),
+        )
 
     def _depth_problem(self, cur: _Current, cam_from_world: np.ndarray):
         """The dense term of ``cur`` against the kept keyframes nearest ``cam_from_world``."""
@@ -688,7 +705,7 @@ class Tracker:
                 continue
             cur.clear_associations()
             cur.point_lm[found.keypoint_index] = found.landmark_id
-            n_p, _ = self._optimise(cur, found.cam_from_world)
+            n_p, _ = self._optimise(cur, found.cam_from_world, with_prior=False)
             if n_p >= c.min_reference_matches:
                 self._ref_kf = kf
                 return True
@@ -704,7 +721,7 @@ class Tracker:
             self._last.cam_from_world, poses, self.config.depth.target_keyframes
         ):
             cur.clear_associations()
-            self._optimise(cur, poses[kf_id])
+            self._optimise(cur, poses[kf_id], with_prior=False)
             well_posed = cur.solve_stats.get("min_eigenvalue", 0.0) >= self.config.lost_min_eigenvalue
             if well_posed and self._depth_supported(cur, RELOCALISATION_DEPTH_FRACTION):
                 self._ref_kf = self.map.keyframes[kf_id]

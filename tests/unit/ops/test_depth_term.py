@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mgslam.config.depth_term import DepthTermConfig
-from mgslam.geometry import exp_se3, invert
+from mgslam.geometry import exp_se3, invert, log_se3
 from mgslam.ops import optim
 from mgslam.tracking.depth_alignment import depth_problem, depth_sources, keyframe_depth, target_intrinsics
 from mgslam.types import Camera
@@ -144,3 +144,58 @@ def test_depth_joins_the_point_problem_and_is_deterministic():
     ]
     assert np.array_equal(poses[0], poses[1]) and np.array_equal(poses[0], poses[2])
     assert np.linalg.norm((invert(truth) @ poses[0])[:3, 3]) < 1e-3
+
+
+def _wall_depth(cam_from_world: np.ndarray, wall_z_m: float = 2.0) -> np.ndarray:
+    """Exact z-depth of the plane ``z = wall_z_m`` (world) seen from a pose (0 where it is not)."""
+    world_from_cam = invert(cam_from_world)
+    v, u = np.mgrid[0 : CAMERA.height, 0 : CAMERA.width].astype(np.float64)
+    rays = np.stack([(u - CAMERA.cx) / CAMERA.fx, (v - CAMERA.cy) / CAMERA.fy, np.ones_like(u)], -1)
+    d_z = rays @ world_from_cam[2, :3]
+    t = (wall_z_m - world_from_cam[2, 3]) / d_z
+    return np.where(t > 0, t, 0.0).astype(np.float32)  # ray z = 1: t is z-depth
+
+
+def test_a_pose_prior_alone_is_its_own_optimum():
+    prior_pose = exp_se3(np.array([0.1, -0.2, 0.3, 0.2, -0.1, 0.05]))
+    prior = optim.PosePrior.isotropic(prior_pose, 0.01, np.deg2rad(1.0))
+    no_points = optim.PointObservations(np.zeros((0, 3)), np.zeros(0))
+    pose, result = optim.optimize_pose(SETTINGS, np.eye(4), np.zeros((0, 3)), no_points, prior=prior)
+    np.testing.assert_allclose(pose, prior_pose, atol=1e-9)
+    assert result.stats["min_eigenvalue"] == 0.0  # the prior is no data
+    with pytest.raises(ValueError, match="pose prior"):
+        optim.optimize_pose(
+            SETTINGS, np.eye(4), np.zeros((0, 3)), no_points, prior=optim.PosePrior(np.eye(4), np.eye(3))
+        )
+
+
+def test_a_pose_prior_holds_what_a_plain_wall_leaves_undetermined():
+    """The fast-turn failure (bare_fast seed 1, frames 163-170): seen by the dense term alone, a plain
+    wall fixes the distance to it and the tilt, while the camera slid 22 cm along it. With the motion
+    model's prediction as a prior, the wall sets the distance and tilt, the prior the rest."""
+    config = DepthTermConfig(source_stride_px=4, target_stride_px=2)
+    kf = np.eye(4)
+    truth = np.eye(4)
+    truth[:3, 3] = [0.01, -0.02, 0.1]  # facing the wall square on, 1.9 m away
+    src = depth_sources(_wall_depth(truth), CAMERA, config)
+    problem = depth_problem(
+        src, [keyframe_depth(_wall_depth(kf), CAMERA, config)], kf[None], target_intrinsics(CAMERA, 2)
+    )
+    # The prediction errs along the wall (x, y, about z) and across it (z, about x and y).
+    predicted = exp_se3(np.array([0.02, -0.015, 0.012, 0.01, -0.008, 0.02])) @ truth
+    start = exp_se3(np.array([0.05, 0.04, 0.0, 0.0, 0.0, -0.03])) @ truth  # e.g. the last frame's pose
+    no_points = optim.PointObservations(np.zeros((0, 3)), np.zeros(0))
+    pose, result = optim.optimize_pose(
+        SETTINGS,
+        start,
+        np.zeros((0, 3)),
+        no_points,
+        depth=problem,
+        depth_settings=optim.DepthSettings(weight=0.02, gate_m=0.03),
+        prior=optim.PosePrior.isotropic(predicted, 0.006, np.deg2rad(1.5)),
+    )
+    from_truth = log_se3(pose @ invert(truth))  # (rho, phi), camera frame = world axes
+    from_prior = log_se3(pose @ invert(predicted))
+    np.testing.assert_allclose(from_truth[[2, 3, 4]], 0.0, atol=5e-4)  # distance and tilt: the wall
+    np.testing.assert_allclose(from_prior[[0, 1, 5]], 0.0, atol=5e-4)  # along the wall: the prior
+    assert result.stats["min_eigenvalue"] < 1e-6 * result.stats["depth_points"]  # still the data alone
