@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicSpline
-from scipy.ndimage import distance_transform_edt
+from scipy.ndimage import distance_transform_edt, minimum_filter1d, uniform_filter1d
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial.transform import Rotation
@@ -28,6 +28,12 @@ DOOR_APPROACH_M = (0.5, 1.0)  # straight run-up before and after a door
 ROUTE_STEP_M = 0.25
 ROUTE_CENTRE_WEIGHT_M = 0.3  # routes prefer cells far from obstacles
 CLOSE_TURN_DEG = (50.0, 140.0)  # close views turn this far from one target to the next, if they can
+#: Close views keep the floor in view: the ray this far below the optical axis (tangent; 15 degrees,
+#: the lowest fifth of the rows at the synthetic camera's 63 x 49 degree field of view) reaches the
+#: floor before the first wall or furniture ahead, so a turn never sweeps over a bare wall alone.
+FLOOR_RAY_TAN = 0.27
+FLOOR_VIEW_SMOOTH_S = 0.3  # the look dips this long before a near wall comes into view
+MAX_PITCH_DOWN_DEG = 65.0
 
 
 class FreeSpace:
@@ -100,6 +106,16 @@ class FreeSpace:
         cells = np.argwhere(ids >= 0)[np.asarray(chain[::-1])]
         polyline = np.vstack([start_xy, self.origin + (cells[1:-1] + 0.5) * CELL_M, end_xy])
         return _smooth_polyline(polyline)
+
+    def distance_ahead(self, xy: np.ndarray, yaw: np.ndarray, max_m: float = 10.0) -> np.ndarray:
+        """Horizontal distance (m) from N×2 points along N headings ``yaw`` (rad) to the first wall or
+        furniture footprint, by sphere tracing the clearance map (to within a grid cell)."""
+        direction = np.stack([np.cos(yaw), np.sin(yaw)], -1)
+        travelled = np.zeros(len(xy))
+        for _ in range(64):
+            step = self.clearance(xy + travelled[:, None] * direction)
+            travelled = np.minimum(travelled + step, max_m)
+        return travelled
 
     def clearance(self, xy: np.ndarray) -> np.ndarray:
         """Clearance at N×2 Manhattan points (0 outside the grid)."""
@@ -329,6 +345,8 @@ def plan_path(
     yaw_s = _spline(route.tau_waypoints, yaw_detrended, closed)(tau) + turns * progress + angles[:, 0]
     pitch_s = _spline(route.tau_waypoints, route.pitch, closed)(tau) + angles[:, 1]
     roll_s = np.deg2rad(_smooth_noise(rng, t_s * 0.2, 2.0, 1)[:, 0]) + angles[:, 2]
+    if scene.tour.look == "close":
+        pitch_s = _keep_floor_in_view(free, position, yaw_s, pitch_s, fps)
     if scene.tour.tremor_deg > 0:  # hand tremor: 0.8-8 Hz (the 0.2-2 Hz sinusoids, 4x faster)
         tremor = np.deg2rad(_smooth_noise(rng, t_s * 4.0, scene.tour.tremor_deg, 3))
         yaw_s, pitch_s, roll_s = yaw_s + tremor[:, 0], pitch_s + tremor[:, 1], roll_s + tremor[:, 2]
@@ -339,6 +357,20 @@ def plan_path(
         raise DatasetError(f"synthetic preset {scene.preset!r}: jittered camera path left the free space")
     length = float(np.sum(np.linalg.norm(np.diff(dense, axis=0), axis=1)))
     return CameraPath(poses, t_s, length)
+
+
+def _keep_floor_in_view(
+    free: FreeSpace, position: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, fps: float
+) -> np.ndarray:
+    """Pitch (rad, negative = down) lowered where needed so that the floor stays in the lowest rows
+    of the view (:data:`FLOOR_RAY_TAN`), eased in over :data:`FLOOR_VIEW_SMOOTH_S`."""
+    ahead = np.maximum(free.distance_ahead(position[:, :2], yaw), 0.1)
+    down = np.arctan2(position[:, 2], ahead) - np.arctan(FLOOR_RAY_TAN)
+    bound = -np.clip(down, 0.0, np.deg2rad(MAX_PITCH_DOWN_DEG))
+    window = 2 * max(1, round(FLOOR_VIEW_SMOOTH_S * fps)) + 1
+    # The mean over a window of the window's minima never exceeds the bound at the centre.
+    bound = uniform_filter1d(minimum_filter1d(bound, window, mode="nearest"), window, mode="nearest")
+    return np.minimum(pitch, bound)
 
 
 def _progress(rng: np.random.Generator, n_frames: int, closed: bool) -> np.ndarray:

@@ -121,3 +121,19 @@ def test_multi_room_presets_have_several_rooms_joined_by_doors():
 def test_unknown_preset_is_a_config_error():
     with pytest.raises(ConfigError, match="unknown synthetic preset 'attic'"):
         build_scene(small_config(preset="attic"))
+
+
+def test_close_views_keep_the_floor_in_view():
+    """bare_fast seed 1 (1024 px textures) once turned past a bare wall (frames 163-166: one plane,
+    no feature, no junction), where no camera-only tracker holds the pose; close views now keep the
+    floor and the wall-floor junction in the lowest rows (without that, this 256 px variant loses the
+    floor at frame 222)."""
+    config = small_config(preset="bare_fast", seed=1)
+    scene = build_scene(config)
+    renderer = Renderer(scene, synth_camera(config), shadows=False)
+    path = plan_path(scene, 240, 30.0, np.random.default_rng([1, 1]), FreeSpace(scene))
+    floor = SEMANTIC_CLASSES["floor"]
+    for i, pose in enumerate(path.manhattan_from_cam[::3]):
+        prim = renderer.cast(pose)["prim"]
+        seen_floor = (np.where(prim >= 0, scene.mesh.labels[prim], -1) == floor).mean()
+        assert seen_floor > 0.05, f"frame {3 * i}: the floor is out of view"
