@@ -46,10 +46,12 @@ class DepthTermConfig:
 
     motion_prior_sigma_m: float = doc_field(
         0.006,
-        "where the term joins, the motion model's prediction is a prior of the pose with this sigma per "
+        "where the term joins and the features alone leave the pose ill-conditioned or track fewer than "
+        "min_local_map_inliers, the motion model's prediction is a prior of the pose with this sigma per "
         "translation axis and frame since the last tracked one (the constant-velocity prediction of "
         "bare_fast seed 1 errs 0.21 cm median, 0.56 cm p95, 1.2 cm at most); it holds the directions "
-        "a plain wall leaves undetermined",
+        "a plain wall leaves undetermined (applied wherever the term joins, it cost TUM fr1/rpy "
+        "0.9 cm on its first 100 frames)",
     )
     motion_prior_sigma_deg: float = doc_field(
         1.5,

@@ -466,8 +466,9 @@ class Tracker:
 
         Points and lines first; where they track the frame weakly (fewer inliers than
         ``depth.max_feature_inliers``, or an ill-conditioned problem), the same problem again from
-        ``start`` with the dense depth term and, when ``with_prior`` and the motion model is usable,
-        its prediction as a pose prior (:meth:`_motion_prior`). Returns the point and line landmark
+        ``start`` with the dense depth term and, when ``with_prior``, the features alone leave the
+        pose ill-conditioned or track fewer than ``min_local_map_inliers``, and the motion model is
+        usable, its prediction as a pose prior (:meth:`_motion_prior`). Returns the point and line landmark
         inliers (temporary visual-odometry points help the pose but are not counted).
         """
         pi = np.flatnonzero(cur.point_lm >= 0)
@@ -486,14 +487,15 @@ class Tracker:
         )
         pose, result = optimize_pose(*problem)
         n_map = int(result.point_inlier[: len(pi)].sum()) + int(result.line_inlier.sum())
-        weak = (
-            n_map < self.config.depth.max_feature_inliers
-            or result.stats["min_eigenvalue"] < self.config.lost_min_eigenvalue
-        )
+        ill_posed = result.stats["min_eigenvalue"] < self.config.lost_min_eigenvalue
+        weak = ill_posed or n_map < self.config.depth.max_feature_inliers
         if weak and self._depth is not None:
             depth = self._depth_problem(cur, start)
             if depth is not None:
-                prior = self._motion_prior(cur.index) if with_prior else None
+                # The prior only where the features leave the pose undetermined: with tens of
+                # inliers it is no help and (TUM fr1/rpy, first 100 frames) costs accuracy.
+                blind = ill_posed or n_map < self.config.min_local_map_inliers
+                prior = self._motion_prior(cur.index) if with_prior and blind else None
                 pose, result = optimize_pose(
                     *problem, depth=depth, depth_settings=self._depth_settings, prior=prior
                 )
