@@ -27,9 +27,10 @@ class StructureConfig:
     )
     axis_inlier_deg: float = doc_field(10.0, "a direction this far from every axis does not refine them")
     refine_axes: bool = doc_field(
-        True,
+        False,
         "refine the line-based axes by fitting the floor, ceiling and wall planes to their Gaussians' "
-        "positions (a 1 deg tilt lifts the far end of a 7 m floor by 12 cm)",
+        "positions (exact on a consistent map; off by default: on the synthetic partial runs the "
+        "maps' own planes are ~1 deg off the truth and it placed the ceiling worse)",
     )
     refine_band_m: float = doc_field(
         0.15, "axis refinement: Gaussians this close to a plane found with the line-based axes fit it"

@@ -188,7 +188,8 @@ def test_far_part_seen_only_as_walls_is_completed_up_to_them_at_the_right_height
     lines = room_lines(tilted)
     near = np.all((lines.endpoints_in_world @ tilted)[:, :, 0] < 2.5, axis=1)
     lines = LineLandmarks(lines.endpoints_in_world[near], lines.n_obs[near])
-    result = complete_structure(gaussians, lines, room_cameras(TILT), CONFIG)
+    refined = StructureConfig(colour_method="knn", refine_axes=True)
+    result = complete_structure(gaussians, lines, room_cameras(TILT), refined)
     R = result.calibration.R_world_from_manhattan
     assert np.rad2deg(Rotation.from_matrix(R.T @ TILT).magnitude()) < 0.05
     assert result.calibration.axes_source == "lines+planes"
