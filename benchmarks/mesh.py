@@ -12,6 +12,7 @@ error <= 2 deg; mesh stage <= 120 s and <= 4 GiB peak RSS for the 300-frame room
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing as mp
 import os
 import resource
@@ -30,6 +31,8 @@ from mgslam.eval.trajectory import evaluate_trajectory
 from mgslam.io.trajectory import read_tum_trajectory
 
 RESULTS = Path(__file__).resolve().parent / "results" / "mesh.json"
+#: What the child process leaves in the work folder: each method's timings and refinement figures.
+STAGE_SUMMARY = "mesh_stage.json"
 TARGETS = {"f5_ratio": 1.1, "f2_ratio": 1.0, "floor_normal_deg": 2.0, "wall_s": 120.0, "peak_rss_gib": 4.0}
 
 
@@ -42,19 +45,28 @@ def _stage(run_dir: str, data: str) -> None:
 
     config = load_yaml(SlamConfig, Path(run_dir) / "config.yaml")
     camera = open_sequence(Path(data)).camera
-    build_meshes(run_dir, camera, config.mesh, background=config.mapping.background, seed=config.seed)
+    results = build_meshes(
+        run_dir, camera, config.mesh, background=config.mapping.background, seed=config.seed
+    )
+    summary = {method: result.to_dict() for method, result in results.items()}
+    (Path(run_dir) / STAGE_SUMMARY).write_text(json.dumps(summary))
 
 
-def run_stage(run_dir: Path, data: Path) -> tuple[float, float]:
-    """Runs the mesh stage in a child process; returns (wall s, the child's peak RSS GiB)."""
+def run_stage(run_dir: Path, data: Path) -> tuple[float, float, float]:
+    """Runs the mesh stage in a child process; returns (wall s, the child's CPU s, its peak RSS GiB).
+
+    The CPU time (user + system) does not grow with the load of other processes as the wall time does.
+    """
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     child = mp.get_context("spawn").Process(target=_stage, args=(str(run_dir), str(data)))
     child.start()
     child.join()
     if child.exitcode != 0:
         raise SystemExit(f"mesh stage failed on {run_dir} (exit {child.exitcode})")
-    peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return time.perf_counter() - start, peak_kib / 2**20
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu_s = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return time.perf_counter() - start, cpu_s, after.ru_maxrss / 2**20
 
 
 def score(run_dir: Path, data: Path) -> dict:
@@ -80,7 +92,8 @@ def main() -> int:
             if item.is_file() and not item.name.startswith("mesh"):
                 shutil.copy2(item, work / item.name)
         load = os.getloadavg()
-        wall_s, peak_gib = run_stage(work, Path(data))
+        wall_s, cpu_s, peak_gib = run_stage(work, Path(data))
+        stage = json.loads((work / STAGE_SUMMARY).read_text())
         meshes = score(work, Path(data))
         ours, tsdf = meshes["mesh.ply"], meshes["mesh_tsdf.ply"]
         cases[name] = {
@@ -88,7 +101,9 @@ def main() -> int:
             "data": str(data),
             "load_average_at_start": load,
             "wall_s": wall_s,
+            "cpu_s": cpu_s,
             "peak_rss_gib": peak_gib,
+            "stage": stage,
             "sugar": ours,
             "tsdf": tsdf,
             "f5_ratio": ours["surface"]["fscore_5cm"] / max(tsdf["surface"]["fscore_5cm"], 1e-9),
@@ -109,9 +124,13 @@ def main() -> int:
             )
         print(
             f"{name:8s} ratio   F@5 {case['f5_ratio']:.3f} (target >= {TARGETS['f5_ratio']}), "
-            f"F@2 {case['f2_ratio']:.3f} (target >= {TARGETS['f2_ratio']}); stage {case['wall_s']:.1f} s, "
+            f"F@2 {case['f2_ratio']:.3f} (target >= {TARGETS['f2_ratio']}); stage {case['wall_s']:.1f} s "
+            f"(CPU {case['cpu_s']:.1f} s), "
             f"peak RSS {case['peak_rss_gib']:.2f} GiB, load {case['load_average_at_start'][0]:.1f}"
         )
+        for method, summary in case["stage"].items():
+            steps = ", ".join(f"{k} {v:.1f} s" for k, v in summary["timings_s"].items())
+            print(f"{name:8s} {method:6s} sub-steps: {steps}")
     write_results(RESULTS, " ".join(sys.argv), load_before, {"targets": TARGETS, "cases": cases})
     return 0
 

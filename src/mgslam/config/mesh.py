@@ -30,6 +30,11 @@ class MeshConfig:
         0.25, "views are rendered at this fraction of the camera's image size (refinement and TSDF)"
     )
     max_views: int = doc_field(60, "at most this many keyframes, evenly spread, are rendered (0 = all)")
+    threads: int = doc_field(
+        1,
+        "CPU threads of the stage (torch and the native rasteriser; 0 = leave the process's count). "
+        "One thread is the default: on a loaded 2-core machine it measured faster than two",
+    )
     max_depth_m: float = doc_field(6.0, "rendered depth beyond this is ignored (TSDF and surface points)")
     # --- flat Gaussians (SuGaR) ---------------------------------------------------------------------
     prune_opacity: float = doc_field(
@@ -56,6 +61,12 @@ class MeshConfig:
     # --- extraction ---------------------------------------------------------------------------------
     surface_points: int = doc_field(300_000, "points sampled on the flat Gaussians' level set for Poisson")
     poisson_depth: int = doc_field(9, "octree depth of screened Poisson reconstruction")
+    poisson_samples_per_node: float = doc_field(
+        1.5, "Poisson: minimum samples per octree node (larger averages more noisy points per cell)"
+    )
+    poisson_point_weight: float = doc_field(
+        2.0, "Poisson screening weight: how strongly the surface interpolates the samples (0 = unscreened)"
+    )
     density_trim_quantile: float = doc_field(
         0.03, "Poisson vertices whose density is below this quantile are removed (unsupported surface)"
     )
@@ -76,6 +87,7 @@ class MeshConfig:
         need(self.method in MESH_METHODS, "method", f"must be one of {', '.join(MESH_METHODS)}")
         need(0 < self.resolution_scale <= 1, "resolution_scale", "must be in (0, 1]")
         need(self.max_views >= 0, "max_views", "must be >= 0")
+        need(self.threads >= 0, "threads", "must be >= 0")
         need(self.max_depth_m > 0, "max_depth_m", "must be > 0")
         need(0 <= self.prune_opacity < 1, "prune_opacity", "must be in [0, 1)")
         need(0.5 < self.opaque_opacity < 1, "opaque_opacity", "must be in (0.5, 1)")
@@ -96,6 +108,8 @@ class MeshConfig:
         need(self.floor_band_m > 0, "floor_band_m", "must be > 0")
         need(self.surface_points >= 1000, "surface_points", "must be >= 1000")
         need(5 <= self.poisson_depth <= 12, "poisson_depth", "must be in [5, 12]")
+        need(self.poisson_samples_per_node >= 1, "poisson_samples_per_node", "must be >= 1")
+        need(self.poisson_point_weight >= 0, "poisson_point_weight", "must be >= 0")
         need(0 <= self.density_trim_quantile < 1, "density_trim_quantile", "must be in [0, 1)")
         need(self.support_radius_m > 0, "support_radius_m", "must be > 0")
         need(self.boundary_margin_m >= 0, "boundary_margin_m", "must be >= 0")

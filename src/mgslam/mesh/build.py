@@ -19,7 +19,7 @@ import torch
 from mgslam.config.mesh import MeshConfig
 from mgslam.errors import DatasetError
 from mgslam.io.ply_mesh import TriangleMeshArrays, write_mesh_ply
-from mgslam.mesh.extract import inside_boundary, level_set_points, mesh_to_arrays, poisson_mesh
+from mgslam.mesh.extract import inside_boundary, level_set_points, mesh_to_arrays, poisson_surface, trim_mesh
 from mgslam.mesh.flat import FlatGaussians
 from mgslam.mesh.floor import FloorReference, find_floor
 from mgslam.mesh.inputs import MeshInputs, read_mesh_inputs
@@ -28,6 +28,7 @@ from mgslam.mesh.tsdf import tsdf_mesh
 from mgslam.mesh.views import RenderedView, render_views
 from mgslam.types import Camera
 from mgslam.utils.memory import peak_resident_bytes
+from mgslam.utils.threads import torch_threads
 
 logger = logging.getLogger(__name__)
 
@@ -90,8 +91,11 @@ def sugar_mesh(
         points, normals, colours = points[keep], normals[keep], colours[keep]
     timings["sample"] = time.perf_counter() - start
     start = time.perf_counter()
-    mesh = poisson_mesh(points, normals, colours, config, inputs.structure)
+    mesh, densities = poisson_surface(points, normals, colours, config)
     timings["poisson"] = time.perf_counter() - start
+    start = time.perf_counter()
+    mesh = trim_mesh(mesh, densities, points, colours, config, inputs.structure)
+    timings["trim"] = time.perf_counter() - start
     return MeshResult("sugar", mesh_to_arrays(mesh), timings, stats)
 
 
@@ -127,6 +131,18 @@ def build_meshes(
     """
     if methods is None:
         methods = (config.method,) + (("tsdf",) if config.method == "sugar" and config.write_baseline else ())
+    with torch_threads(config.threads):
+        return _build_meshes(run_root, camera, config, methods, background, seed)
+
+
+def _build_meshes(
+    run_root: str | Path,
+    camera: Camera,
+    config: MeshConfig,
+    methods: tuple[str, ...],
+    background: tuple[float, float, float],
+    seed: int,
+) -> dict[str, MeshResult]:
     start = time.perf_counter()
     inputs = read_mesh_inputs(run_root, camera, config)
     floor = find_floor(inputs.gaussians, inputs.world_from_cam, inputs.structure, seed=seed)

@@ -93,31 +93,43 @@ def mesh_to_arrays(mesh: o3d.geometry.TriangleMesh) -> TriangleMeshArrays:
     )
 
 
-def poisson_mesh(
-    points: np.ndarray,
-    normals: np.ndarray,
-    colours: np.ndarray,
-    config: MeshConfig,
-    structure: StructureCalibration | None,
-) -> o3d.geometry.TriangleMesh:
-    """Screened Poisson surface of oriented points, trimmed (see the module docstring)."""
+def poisson_surface(
+    points: np.ndarray, normals: np.ndarray, colours: np.ndarray, config: MeshConfig
+) -> tuple[o3d.geometry.TriangleMesh, np.ndarray]:
+    """Screened Poisson surface of N oriented points (world, metres) and its per-vertex density."""
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     cloud.normals = o3d.utility.Vector3dVector(normals)
     cloud.colors = o3d.utility.Vector3dVector(colours)
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
         mesh, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(
-            cloud, depth=config.poisson_depth, n_threads=0
+            cloud,
+            depth=config.poisson_depth,
+            samples_per_node=config.poisson_samples_per_node,
+            point_weight=config.poisson_point_weight,
+            n_threads=config.threads if config.threads > 0 else -1,
         )
-    densities = np.asarray(densities)
+    return mesh, np.asarray(densities)
+
+
+def trim_mesh(
+    mesh: o3d.geometry.TriangleMesh,
+    densities: np.ndarray,
+    points: np.ndarray,
+    colours: np.ndarray,
+    config: MeshConfig,
+    structure: StructureCalibration | None,
+) -> o3d.geometry.TriangleMesh:
+    """The Poisson surface trimmed and coloured from its samples (see the module docstring), in place."""
     vertices = np.asarray(mesh.vertices)
     remove = densities < np.quantile(densities, config.density_trim_quantile)
-    distance = cKDTree(points).query(vertices, distance_upper_bound=config.support_radius_m)[0]
+    tree = cKDTree(points)
+    distance = tree.query(vertices, distance_upper_bound=config.support_radius_m)[0]
     remove |= ~np.isfinite(distance)
     if structure is not None:
         remove |= ~inside_boundary(vertices, structure, config.boundary_margin_m)
     mesh.remove_vertices_by_mask(remove)
     mesh.remove_unreferenced_vertices()
-    nearest = cKDTree(points).query(np.asarray(mesh.vertices))[1]
+    nearest = tree.query(np.asarray(mesh.vertices))[1]
     mesh.vertex_colors = o3d.utility.Vector3dVector(colours[nearest])
     mesh.compute_vertex_normals()
     logger.info(

@@ -25,6 +25,7 @@ from mgslam.mesh.flat import FlatGaussians, facing_normals
 from mgslam.mesh.floor import FloorReference
 from mgslam.mesh.losses import floor_normal_loss, sdf_loss, sdf_residuals
 from mgslam.mesh.views import RenderedView
+from mgslam.ops.raster_reference import quat_xyzw_to_rotmat
 from mgslam.render import render
 from mgslam.types import Camera
 
@@ -51,7 +52,8 @@ def sample_on_gaussians(flat: FlatGaussians, index: torch.Tensor, generator: tor
     """K×3 points drawn from the (flat) 3D Gaussians of rows ``index`` (differentiable in them)."""
     eps = torch.randn(len(index), 3, generator=generator)
     local = eps * torch.exp(flat.log_scales()[index])
-    return flat.means[index] + (flat.rotations()[index] @ local[:, :, None])[..., 0]
+    rotations = quat_xyzw_to_rotmat(flat.quats_xyzw[index])
+    return flat.means[index] + (rotations @ local[:, :, None])[..., 0]
 
 
 def _step_losses(

@@ -93,3 +93,40 @@ def test_shaded_view_shows_the_mesh_in_its_colour_on_white():
     assert image.shape == (24, 32, 3)
     assert np.all(np.abs(image[12, 16].astype(int) - 128) <= 1)  # facing the camera: full shade
     assert np.all(image[0, 0] == 255)
+
+
+def _floor_mesh(tilt_deg: float, n: int = 40) -> TriangleMeshArrays:
+    """A 1.6 m square floor grid at z = 0 rotated by ``tilt_deg`` about the x axis through its centre,
+    with the vertex normals Open3D computes from its triangles (as the mesh stage writes them)."""
+    import open3d as o3d
+
+    grid = np.linspace(0.2, 1.8, n + 1)
+    uu, vv = np.meshgrid(grid, grid, indexing="ij")
+    vertices = np.column_stack([uu.ravel(), vv.ravel(), np.zeros(uu.size)])
+    t = np.radians(tilt_deg)
+    rotation = np.array([[1, 0, 0], [0, np.cos(t), -np.sin(t)], [0, np.sin(t), np.cos(t)]])
+    vertices = (vertices - [1.0, 1.0, 0.0]) @ rotation.T + [1.0, 1.0, 0.0]
+    k = (np.arange(n)[:, None] * (n + 1) + np.arange(n)[None, :]).ravel()
+    triangles = np.concatenate(
+        [np.column_stack([k, k + n + 1, k + 1]), np.column_stack([k + 1, k + n + 1, k + n + 2])]
+    )
+    mesh = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(vertices), o3d.utility.Vector3iVector(triangles)
+    )
+    mesh.compute_vertex_normals()
+    return TriangleMeshArrays(
+        vertices.astype(np.float32),
+        triangles.astype(np.int32),
+        np.asarray(mesh.vertex_normals, np.float32),
+        np.full((len(vertices), 3), 128, np.uint8),
+    )
+
+
+@pytest.mark.parametrize("tilt_deg", [0.0, 3.0])
+def test_floor_normal_error_of_a_meshed_floor_is_its_tilt(tilt_deg):
+    """Closed form: a flat floor mesh scores 0 deg, the same floor tilted by 3 deg scores 3 deg (the
+    floor of a 2 m box; the tilted edges stay within the 5 cm floor-vertex band)."""
+    v, t, labels = _box()
+    floor = evaluate_mesh(_floor_mesh(tilt_deg), _truth(v, t, labels)).floor
+    assert floor.n_floor_vertices > 1000
+    assert floor.normal_error_deg == pytest.approx(tilt_deg, abs=1e-3)
