@@ -12,6 +12,7 @@ error <= 2 deg; mesh stage <= 120 s and <= 4 GiB peak RSS for the 300-frame room
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import multiprocessing as mp
 import os
@@ -24,6 +25,7 @@ from pathlib import Path
 
 from _common import write_results
 from mgslam.config import load_yaml
+from mgslam.config.mesh import MeshConfig
 from mgslam.config.slam import SlamConfig
 from mgslam.datasets import open_sequence
 from mgslam.eval.mesh_quality import evaluate_run_meshes
@@ -36,7 +38,7 @@ STAGE_SUMMARY = "mesh_stage.json"
 TARGETS = {"f5_ratio": 1.1, "f2_ratio": 1.0, "floor_normal_deg": 2.0, "wall_s": 120.0, "peak_rss_gib": 4.0}
 
 
-def _stage(run_dir: str, data: str) -> None:
+def _stage(run_dir: str, data: str, default_mesh: bool) -> None:
     import logging
 
     from mgslam.mesh import build_meshes
@@ -44,6 +46,8 @@ def _stage(run_dir: str, data: str) -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
 
     config = load_yaml(SlamConfig, Path(run_dir) / "config.yaml")
+    if default_mesh:
+        config = dataclasses.replace(config, mesh=MeshConfig())
     camera = open_sequence(Path(data)).camera
     results = build_meshes(
         run_dir, camera, config.mesh, background=config.mapping.background, seed=config.seed
@@ -52,14 +56,14 @@ def _stage(run_dir: str, data: str) -> None:
     (Path(run_dir) / STAGE_SUMMARY).write_text(json.dumps(summary))
 
 
-def run_stage(run_dir: Path, data: Path) -> tuple[float, float, float]:
+def run_stage(run_dir: Path, data: Path, default_mesh: bool) -> tuple[float, float, float]:
     """Runs the mesh stage in a child process; returns (wall s, the child's CPU s, its peak RSS GiB).
 
     The CPU time (user + system) does not grow with the load of other processes as the wall time does.
     """
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    child = mp.get_context("spawn").Process(target=_stage, args=(str(run_dir), str(data)))
+    child = mp.get_context("spawn").Process(target=_stage, args=(str(run_dir), str(data), default_mesh))
     child.start()
     child.join()
     if child.exitcode != 0:
@@ -83,6 +87,12 @@ def main() -> int:
     parser.add_argument(
         "--case", nargs=3, action="append", metavar=("NAME", "RUN_DIR", "DATA"), required=True
     )
+    parser.add_argument(
+        "--default-mesh",
+        action="store_true",
+        help="use the default mesh settings, not those saved in the run's config.yaml",
+    )
+    parser.add_argument("--results", type=Path, default=RESULTS, help=f"results JSON (default {RESULTS})")
     args = parser.parse_args()
     load_before = os.getloadavg()
     cases = {}
@@ -92,7 +102,7 @@ def main() -> int:
             if item.is_file() and not item.name.startswith("mesh"):
                 shutil.copy2(item, work / item.name)
         load = os.getloadavg()
-        wall_s, cpu_s, peak_gib = run_stage(work, Path(data))
+        wall_s, cpu_s, peak_gib = run_stage(work, Path(data), args.default_mesh)
         stage = json.loads((work / STAGE_SUMMARY).read_text())
         meshes = score(work, Path(data))
         ours, tsdf = meshes["mesh.ply"], meshes["mesh_tsdf.ply"]
@@ -131,7 +141,7 @@ def main() -> int:
         for method, summary in case["stage"].items():
             steps = ", ".join(f"{k} {v:.1f} s" for k, v in summary["timings_s"].items())
             print(f"{name:8s} {method:6s} sub-steps: {steps}")
-    write_results(RESULTS, " ".join(sys.argv), load_before, {"targets": TARGETS, "cases": cases})
+    write_results(args.results, " ".join(sys.argv), load_before, {"targets": TARGETS, "cases": cases})
     return 0
 
 

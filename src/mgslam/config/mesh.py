@@ -32,7 +32,8 @@ class MeshConfig:
     max_views: int = doc_field(60, "at most this many keyframes, evenly spread, are rendered (0 = all)")
     threads: int = doc_field(
         1,
-        "CPU threads of the stage (torch and the native rasteriser; 0 = leave the process's count). "
+        "CPU threads of the refinement and views (torch and the native rasteriser; 0 = leave the "
+        "process's count; Poisson always uses every core). "
         "One thread is the default: on a loaded 2-core machine it measured faster than two",
     )
     max_depth_m: float = doc_field(6.0, "rendered depth beyond this is ignored (TSDF and surface points)")
@@ -45,15 +46,17 @@ class MeshConfig:
         1e-3, "paper s -> 0: the smallest scale of every Gaussian is set to this and not optimised"
     )
     # --- refinement ---------------------------------------------------------------------------------
-    refine_iters: int = doc_field(150, "Adam steps of the regularised refinement (one view each)")
+    refine_iters: int = doc_field(60, "Adam steps of the regularised refinement (one view each)")
     lambda_color: float = doc_field(1.0, "weight of the colour L1 against the map's own renders")
     lambda_depth: float = doc_field(1.0, "weight of the depth L1 (metres) against the map's own renders")
     lambda_sdf: float = doc_field(0.5, "weight of L_sdf (metres), samples drawn from the Gaussians")
-    lambda_normal: float = doc_field(0.1, "weight of the paper's L_normal on floor pixels")
+    lambda_normal: float = doc_field(1.0, "weight of the paper's L_normal on floor pixels")
     sdf_samples: int = doc_field(20000, "points drawn from the visible Gaussians per step for L_sdf")
     lr_position_m: float = doc_field(2e-4, "Adam learning rate of the means (metres per step)")
     lr_scale: float = doc_field(1e-3, "learning rate of the in-plane log-scales (paper l_scale)")
-    lr_rotation: float = doc_field(1e-3, "learning rate of the quaternions (paper l_rotat)")
+    lr_rotation: float = doc_field(
+        1e-2, "learning rate of the quaternions (10x the paper's l_rotat: 60 refinement steps, not 15k)"
+    )
     lr_color: float = doc_field(2.5e-3, "learning rate of the colours (paper l_feat)")
     floor_band_m: float = doc_field(
         0.05, "without floor labels, a pixel is floor when its surface lies this close to the floor plane"

@@ -96,7 +96,11 @@ def mesh_to_arrays(mesh: o3d.geometry.TriangleMesh) -> TriangleMeshArrays:
 def poisson_surface(
     points: np.ndarray, normals: np.ndarray, colours: np.ndarray, config: MeshConfig
 ) -> tuple[o3d.geometry.TriangleMesh, np.ndarray]:
-    """Screened Poisson surface of N oriented points (world, metres) and its per-vertex density."""
+    """Screened Poisson surface of N oriented points (world, metres) and its per-vertex density.
+
+    It runs on every core whatever ``config.threads`` says: on the 2-core machine under load 25-30,
+    100k points at depth 8 took 52-59 s on two threads and 75-82 s on one, for the same 7.5 s of CPU.
+    """
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     cloud.normals = o3d.utility.Vector3dVector(normals)
     cloud.colors = o3d.utility.Vector3dVector(colours)
@@ -106,7 +110,7 @@ def poisson_surface(
             depth=config.poisson_depth,
             samples_per_node=config.poisson_samples_per_node,
             point_weight=config.poisson_point_weight,
-            n_threads=config.threads if config.threads > 0 else -1,
+            n_threads=-1,  # all cores: its coarse threads do not suffer from load as torch's do
         )
     return mesh, np.asarray(densities)
 
