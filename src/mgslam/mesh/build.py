@@ -14,6 +14,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from mgslam.config.mesh import MeshConfig
@@ -83,18 +84,20 @@ def sugar_mesh(
     timings["refine"] = time.perf_counter() - start
     start = time.perf_counter()
     generator = torch.Generator().manual_seed(seed + 1)
-    points, normals, colours = level_set_points(
+    points, normals, colours, rows = level_set_points(
         flat, config.surface_points, inputs.world_from_cam[:, :3, 3], generator
     )
-    if inputs.structure is not None:
-        keep = inside_boundary(points, inputs.structure, config.boundary_margin_m)
-        points, normals, colours = points[keep], normals[keep], colours[keep]
+    added = inputs.gaussians.added
+    observed = np.ones(len(points), bool) if added is None else ~added[flat.source_index.numpy()][rows]
+    if inputs.structure is not None:  # completion's Gaussians outside the room boundary are outliers
+        keep = observed | inside_boundary(points, inputs.structure, config.boundary_margin_m)
+        points, normals, colours, observed = points[keep], normals[keep], colours[keep], observed[keep]
     timings["sample"] = time.perf_counter() - start
     start = time.perf_counter()
     mesh, densities = poisson_surface(points, normals, colours, config)
     timings["poisson"] = time.perf_counter() - start
     start = time.perf_counter()
-    mesh = trim_mesh(mesh, densities, points, colours, config, inputs.structure)
+    mesh = trim_mesh(mesh, densities, points, colours, config, inputs.structure, observed)
     timings["trim"] = time.perf_counter() - start
     return MeshResult("sugar", mesh_to_arrays(mesh), timings, stats)
 

@@ -42,7 +42,8 @@ def level_set_points(
         camera_centres: V×3 view centres; each normal is oriented towards the nearest one.
 
     Returns:
-        ``(points N×3, normals N×3, colours N×3 in [0, 1])``, float64 world coordinates.
+        ``(points N×3, normals N×3, colours N×3 in [0, 1], rows N)``: float64 world coordinates and
+        the row in ``flat`` of each point's Gaussian.
     """
     with torch.no_grad():
         scales = torch.exp(flat.log_scales()).double()
@@ -67,7 +68,7 @@ def level_set_points(
     nearest = cKDTree(camera_centres).query(points)[1]
     flip = ((camera_centres[nearest] - points) * normals).sum(axis=1) < 0
     normals[flip] *= -1
-    return points, normals, colours.numpy()
+    return points, normals, colours.numpy(), index.numpy()
 
 
 def inside_boundary(points: np.ndarray, structure: StructureCalibration, margin_m: float) -> np.ndarray:
@@ -122,15 +123,29 @@ def trim_mesh(
     colours: np.ndarray,
     config: MeshConfig,
     structure: StructureCalibration | None,
+    observed: np.ndarray | None = None,
 ) -> o3d.geometry.TriangleMesh:
-    """The Poisson surface trimmed and coloured from its samples (see the module docstring), in place."""
+    """The Poisson surface trimmed and coloured from its samples (see the module docstring), in place.
+
+    ``observed`` (N bool, default all) marks the samples of mapped Gaussians, as opposed to those
+    structure completion added: a vertex outside the structure boundary stays when it lies within
+    ``support_radius_m`` of an observed sample (the boundary, from line endpoints, can miss a part
+    of the scene the camera saw, such as a room through a door).
+    """
     vertices = np.asarray(mesh.vertices)
     remove = densities < np.quantile(densities, config.density_trim_quantile)
     tree = cKDTree(points)
     distance = tree.query(vertices, distance_upper_bound=config.support_radius_m)[0]
     remove |= ~np.isfinite(distance)
     if structure is not None:
-        remove |= ~inside_boundary(vertices, structure, config.boundary_margin_m)
+        outside = np.flatnonzero(~inside_boundary(vertices, structure, config.boundary_margin_m))
+        observed_points = points if observed is None else points[observed]
+        if len(outside) and len(observed_points):
+            near = cKDTree(observed_points).query(
+                vertices[outside], distance_upper_bound=config.support_radius_m
+            )[0]
+            outside = outside[~np.isfinite(near)]
+        remove[outside] = True
     mesh.remove_vertices_by_mask(remove)
     mesh.remove_unreferenced_vertices()
     nearest = tree.query(np.asarray(mesh.vertices))[1]
