@@ -50,12 +50,14 @@ class MeshConfig:
     lambda_color: float = doc_field(1.0, "weight of the colour L1 against the map's own renders")
     lambda_depth: float = doc_field(1.0, "weight of the depth L1 (metres) against the map's own renders")
     lambda_sdf: float = doc_field(0.5, "weight of L_sdf (metres), samples drawn from the Gaussians")
-    lambda_normal: float = doc_field(1.0, "weight of the paper's L_normal on floor pixels")
+    lambda_normal: float = doc_field(0.1, "weight of the paper's L_normal on floor pixels")
     sdf_samples: int = doc_field(20000, "points drawn from the visible Gaussians per step for L_sdf")
     lr_position_m: float = doc_field(2e-4, "Adam learning rate of the means (metres per step)")
     lr_scale: float = doc_field(1e-3, "learning rate of the in-plane log-scales (paper l_scale)")
     lr_rotation: float = doc_field(
-        1e-2, "learning rate of the quaternions (10x the paper's l_rotat: 60 refinement steps, not 15k)"
+        1e-3,
+        "learning rate of the quaternions (paper l_rotat). 1e-2 with lambda_normal 1.0 lowered the floor "
+        "normal error on partial from 10.4 (TSDF) to 5.6 deg but roughened the box-room test mesh",
     )
     lr_color: float = doc_field(2.5e-3, "learning rate of the colours (paper l_feat)")
     floor_band_m: float = doc_field(
