@@ -3,8 +3,12 @@
 The paper gives the method (flat Gaussians with opacity 1, the SDF and Manhattan floor-normal
 regularisers, Poisson reconstruction) but no weights or step counts; the defaults here are sized
 for a 2-core CPU, not tuned one by one. Measured on the synthetic 300-frame room (its run's map,
-``benchmarks/mesh.py``, load ~24): the 150 refinement steps raise F@2cm of the Poisson mesh from
-0.682 (no refinement) to 0.740 and lower its floor normal error from 11.8 to 10.3 degrees.
+``benchmarks/mesh.py``, load ~24): 150 refinement steps raised F@2cm of the Poisson mesh from
+0.682 (no refinement) to 0.740 and lowered its floor normal error from 11.8 to 10.3 degrees; the
+default is now 60 steps for time (not re-measured on the room). On the partial preset's completed
+preview map (75k Gaussians, load ~35) screened Poisson at depth 9 took 45 s of the stage's CPU
+time and 60 refinement steps 11 s; one torch thread ran a step in 0.13-0.14 s of CPU against 2.0 s
+with two (2.4-5.5 s against 36-43 s of wall time).
 """
 
 from __future__ import annotations
