@@ -60,8 +60,8 @@ class MeshConfig:
     lr_scale: float = doc_field(1e-3, "learning rate of the in-plane log-scales (paper l_scale)")
     lr_rotation: float = doc_field(
         1e-3,
-        "learning rate of the quaternions (paper l_rotat). 1e-2 with lambda_normal 1.0 lowered the floor "
-        "normal error on partial from 10.4 (TSDF) to 5.6 deg but roughened the box-room test mesh",
+        "learning rate of the quaternions (paper l_rotat). On partial 1e-2 with lambda_normal 1.0 gave the "
+        "same floor normal error (5.6 deg) as the default (5.5) and roughened the box-room test mesh",
     )
     lr_color: float = doc_field(2.5e-3, "learning rate of the colours (paper l_feat)")
     floor_band_m: float = doc_field(
