@@ -12,6 +12,8 @@ error <= 2 deg; mesh stage <= 120 s and <= 4 GiB peak RSS for the 300-frame room
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import multiprocessing as mp
 import os
 import resource
@@ -23,6 +25,7 @@ from pathlib import Path
 
 from _common import write_results
 from mgslam.config import load_yaml
+from mgslam.config.mesh import MeshConfig
 from mgslam.config.slam import SlamConfig
 from mgslam.datasets import open_sequence
 from mgslam.eval.mesh_quality import evaluate_run_meshes
@@ -30,10 +33,12 @@ from mgslam.eval.trajectory import evaluate_trajectory
 from mgslam.io.trajectory import read_tum_trajectory
 
 RESULTS = Path(__file__).resolve().parent / "results" / "mesh.json"
+#: What the child process leaves in the work folder: each method's timings and refinement figures.
+STAGE_SUMMARY = "mesh_stage.json"
 TARGETS = {"f5_ratio": 1.1, "f2_ratio": 1.0, "floor_normal_deg": 2.0, "wall_s": 120.0, "peak_rss_gib": 4.0}
 
 
-def _stage(run_dir: str, data: str) -> None:
+def _stage(run_dir: str, data: str, default_mesh: bool) -> None:
     import logging
 
     from mgslam.mesh import build_meshes
@@ -41,20 +46,31 @@ def _stage(run_dir: str, data: str) -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
 
     config = load_yaml(SlamConfig, Path(run_dir) / "config.yaml")
+    if default_mesh:
+        config = dataclasses.replace(config, mesh=MeshConfig())
     camera = open_sequence(Path(data)).camera
-    build_meshes(run_dir, camera, config.mesh, background=config.mapping.background, seed=config.seed)
+    results = build_meshes(
+        run_dir, camera, config.mesh, background=config.mapping.background, seed=config.seed
+    )
+    summary = {method: result.to_dict() for method, result in results.items()}
+    (Path(run_dir) / STAGE_SUMMARY).write_text(json.dumps(summary))
 
 
-def run_stage(run_dir: Path, data: Path) -> tuple[float, float]:
-    """Runs the mesh stage in a child process; returns (wall s, the child's peak RSS GiB)."""
+def run_stage(run_dir: Path, data: Path, default_mesh: bool) -> tuple[float, float, float]:
+    """Runs the mesh stage in a child process; returns (wall s, the child's CPU s, its peak RSS GiB).
+
+    The CPU time (user + system) does not grow with the load of other processes as the wall time does.
+    """
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    child = mp.get_context("spawn").Process(target=_stage, args=(str(run_dir), str(data)))
+    child = mp.get_context("spawn").Process(target=_stage, args=(str(run_dir), str(data), default_mesh))
     child.start()
     child.join()
     if child.exitcode != 0:
         raise SystemExit(f"mesh stage failed on {run_dir} (exit {child.exitcode})")
-    peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return time.perf_counter() - start, peak_kib / 2**20
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu_s = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return time.perf_counter() - start, cpu_s, after.ru_maxrss / 2**20
 
 
 def score(run_dir: Path, data: Path) -> dict:
@@ -71,6 +87,12 @@ def main() -> int:
     parser.add_argument(
         "--case", nargs=3, action="append", metavar=("NAME", "RUN_DIR", "DATA"), required=True
     )
+    parser.add_argument(
+        "--default-mesh",
+        action="store_true",
+        help="use the default mesh settings, not those saved in the run's config.yaml",
+    )
+    parser.add_argument("--results", type=Path, default=RESULTS, help=f"results JSON (default {RESULTS})")
     args = parser.parse_args()
     load_before = os.getloadavg()
     cases = {}
@@ -80,7 +102,8 @@ def main() -> int:
             if item.is_file() and not item.name.startswith("mesh"):
                 shutil.copy2(item, work / item.name)
         load = os.getloadavg()
-        wall_s, peak_gib = run_stage(work, Path(data))
+        wall_s, cpu_s, peak_gib = run_stage(work, Path(data), args.default_mesh)
+        stage = json.loads((work / STAGE_SUMMARY).read_text())
         meshes = score(work, Path(data))
         ours, tsdf = meshes["mesh.ply"], meshes["mesh_tsdf.ply"]
         cases[name] = {
@@ -88,7 +111,9 @@ def main() -> int:
             "data": str(data),
             "load_average_at_start": load,
             "wall_s": wall_s,
+            "cpu_s": cpu_s,
             "peak_rss_gib": peak_gib,
+            "stage": stage,
             "sugar": ours,
             "tsdf": tsdf,
             "f5_ratio": ours["surface"]["fscore_5cm"] / max(tsdf["surface"]["fscore_5cm"], 1e-9),
@@ -109,10 +134,14 @@ def main() -> int:
             )
         print(
             f"{name:8s} ratio   F@5 {case['f5_ratio']:.3f} (target >= {TARGETS['f5_ratio']}), "
-            f"F@2 {case['f2_ratio']:.3f} (target >= {TARGETS['f2_ratio']}); stage {case['wall_s']:.1f} s, "
+            f"F@2 {case['f2_ratio']:.3f} (target >= {TARGETS['f2_ratio']}); stage {case['wall_s']:.1f} s "
+            f"(CPU {case['cpu_s']:.1f} s), "
             f"peak RSS {case['peak_rss_gib']:.2f} GiB, load {case['load_average_at_start'][0]:.1f}"
         )
-    write_results(RESULTS, " ".join(sys.argv), load_before, {"targets": TARGETS, "cases": cases})
+        for method, summary in case["stage"].items():
+            steps = ", ".join(f"{k} {v:.1f} s" for k, v in summary["timings_s"].items())
+            print(f"{name:8s} {method:6s} sub-steps: {steps}")
+    write_results(args.results, " ".join(sys.argv), load_before, {"targets": TARGETS, "cases": cases})
     return 0
 
 

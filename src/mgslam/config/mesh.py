@@ -3,8 +3,12 @@
 The paper gives the method (flat Gaussians with opacity 1, the SDF and Manhattan floor-normal
 regularisers, Poisson reconstruction) but no weights or step counts; the defaults here are sized
 for a 2-core CPU, not tuned one by one. Measured on the synthetic 300-frame room (its run's map,
-``benchmarks/mesh.py``, load ~24): the 150 refinement steps raise F@2cm of the Poisson mesh from
-0.682 (no refinement) to 0.740 and lower its floor normal error from 11.8 to 10.3 degrees.
+``benchmarks/mesh.py``, load ~24): 150 refinement steps raised F@2cm of the Poisson mesh from
+0.682 (no refinement) to 0.740 and lowered its floor normal error from 11.8 to 10.3 degrees; the
+default is now 60 steps for time (not re-measured on the room). On the partial preset's completed
+preview map (75k Gaussians, load ~35) screened Poisson at depth 9 took 45 s of the stage's CPU
+time and 60 refinement steps 11 s; one torch thread ran a step in 0.13-0.14 s of CPU against 2.0 s
+with two (2.4-5.5 s against 36-43 s of wall time).
 """
 
 from __future__ import annotations
@@ -30,6 +34,12 @@ class MeshConfig:
         0.25, "views are rendered at this fraction of the camera's image size (refinement and TSDF)"
     )
     max_views: int = doc_field(60, "at most this many keyframes, evenly spread, are rendered (0 = all)")
+    threads: int = doc_field(
+        1,
+        "CPU threads of the refinement and views (torch and the native rasteriser; 0 = leave the "
+        "process's count; Poisson always uses every core). "
+        "One thread is the default: on a loaded 2-core machine it measured faster than two",
+    )
     max_depth_m: float = doc_field(6.0, "rendered depth beyond this is ignored (TSDF and surface points)")
     # --- flat Gaussians (SuGaR) ---------------------------------------------------------------------
     prune_opacity: float = doc_field(
@@ -40,7 +50,7 @@ class MeshConfig:
         1e-3, "paper s -> 0: the smallest scale of every Gaussian is set to this and not optimised"
     )
     # --- refinement ---------------------------------------------------------------------------------
-    refine_iters: int = doc_field(150, "Adam steps of the regularised refinement (one view each)")
+    refine_iters: int = doc_field(60, "Adam steps of the regularised refinement (one view each)")
     lambda_color: float = doc_field(1.0, "weight of the colour L1 against the map's own renders")
     lambda_depth: float = doc_field(1.0, "weight of the depth L1 (metres) against the map's own renders")
     lambda_sdf: float = doc_field(0.5, "weight of L_sdf (metres), samples drawn from the Gaussians")
@@ -48,7 +58,11 @@ class MeshConfig:
     sdf_samples: int = doc_field(20000, "points drawn from the visible Gaussians per step for L_sdf")
     lr_position_m: float = doc_field(2e-4, "Adam learning rate of the means (metres per step)")
     lr_scale: float = doc_field(1e-3, "learning rate of the in-plane log-scales (paper l_scale)")
-    lr_rotation: float = doc_field(1e-3, "learning rate of the quaternions (paper l_rotat)")
+    lr_rotation: float = doc_field(
+        1e-3,
+        "learning rate of the quaternions (paper l_rotat). On partial 1e-2 with lambda_normal 1.0 gave the "
+        "same floor normal error (5.6 deg) as the default (5.5) and roughened the box-room test mesh",
+    )
     lr_color: float = doc_field(2.5e-3, "learning rate of the colours (paper l_feat)")
     floor_band_m: float = doc_field(
         0.05, "without floor labels, a pixel is floor when its surface lies this close to the floor plane"
@@ -56,6 +70,12 @@ class MeshConfig:
     # --- extraction ---------------------------------------------------------------------------------
     surface_points: int = doc_field(300_000, "points sampled on the flat Gaussians' level set for Poisson")
     poisson_depth: int = doc_field(9, "octree depth of screened Poisson reconstruction")
+    poisson_samples_per_node: float = doc_field(
+        1.5, "Poisson: minimum samples per octree node (larger averages more noisy points per cell)"
+    )
+    poisson_point_weight: float = doc_field(
+        2.0, "Poisson screening weight: how strongly the surface interpolates the samples (0 = unscreened)"
+    )
     density_trim_quantile: float = doc_field(
         0.03, "Poisson vertices whose density is below this quantile are removed (unsupported surface)"
     )
@@ -76,6 +96,7 @@ class MeshConfig:
         need(self.method in MESH_METHODS, "method", f"must be one of {', '.join(MESH_METHODS)}")
         need(0 < self.resolution_scale <= 1, "resolution_scale", "must be in (0, 1]")
         need(self.max_views >= 0, "max_views", "must be >= 0")
+        need(self.threads >= 0, "threads", "must be >= 0")
         need(self.max_depth_m > 0, "max_depth_m", "must be > 0")
         need(0 <= self.prune_opacity < 1, "prune_opacity", "must be in [0, 1)")
         need(0.5 < self.opaque_opacity < 1, "opaque_opacity", "must be in (0.5, 1)")
@@ -96,6 +117,8 @@ class MeshConfig:
         need(self.floor_band_m > 0, "floor_band_m", "must be > 0")
         need(self.surface_points >= 1000, "surface_points", "must be >= 1000")
         need(5 <= self.poisson_depth <= 12, "poisson_depth", "must be in [5, 12]")
+        need(self.poisson_samples_per_node >= 1, "poisson_samples_per_node", "must be >= 1")
+        need(self.poisson_point_weight >= 0, "poisson_point_weight", "must be >= 0")
         need(0 <= self.density_trim_quantile < 1, "density_trim_quantile", "must be in [0, 1)")
         need(self.support_radius_m > 0, "support_radius_m", "must be > 0")
         need(self.boundary_margin_m >= 0, "boundary_margin_m", "must be >= 0")

@@ -42,7 +42,8 @@ def level_set_points(
         camera_centres: V×3 view centres; each normal is oriented towards the nearest one.
 
     Returns:
-        ``(points N×3, normals N×3, colours N×3 in [0, 1])``, float64 world coordinates.
+        ``(points N×3, normals N×3, colours N×3 in [0, 1], rows N)``: float64 world coordinates and
+        the row in ``flat`` of each point's Gaussian.
     """
     with torch.no_grad():
         scales = torch.exp(flat.log_scales()).double()
@@ -67,7 +68,7 @@ def level_set_points(
     nearest = cKDTree(camera_centres).query(points)[1]
     flip = ((camera_centres[nearest] - points) * normals).sum(axis=1) < 0
     normals[flip] *= -1
-    return points, normals, colours.numpy()
+    return points, normals, colours.numpy(), index.numpy()
 
 
 def inside_boundary(points: np.ndarray, structure: StructureCalibration, margin_m: float) -> np.ndarray:
@@ -93,31 +94,61 @@ def mesh_to_arrays(mesh: o3d.geometry.TriangleMesh) -> TriangleMeshArrays:
     )
 
 
-def poisson_mesh(
-    points: np.ndarray,
-    normals: np.ndarray,
-    colours: np.ndarray,
-    config: MeshConfig,
-    structure: StructureCalibration | None,
-) -> o3d.geometry.TriangleMesh:
-    """Screened Poisson surface of oriented points, trimmed (see the module docstring)."""
+def poisson_surface(
+    points: np.ndarray, normals: np.ndarray, colours: np.ndarray, config: MeshConfig
+) -> tuple[o3d.geometry.TriangleMesh, np.ndarray]:
+    """Screened Poisson surface of N oriented points (world, metres) and its per-vertex density.
+
+    It runs on every core whatever ``config.threads`` says: on the 2-core machine under load 25-30,
+    100k points at depth 8 took 52-59 s on two threads and 75-82 s on one, for the same 7.5 s of CPU.
+    """
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     cloud.normals = o3d.utility.Vector3dVector(normals)
     cloud.colors = o3d.utility.Vector3dVector(colours)
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
         mesh, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(
-            cloud, depth=config.poisson_depth, n_threads=0
+            cloud,
+            depth=config.poisson_depth,
+            samples_per_node=config.poisson_samples_per_node,
+            point_weight=config.poisson_point_weight,
+            n_threads=-1,  # all cores: its coarse threads do not suffer from load as torch's do
         )
-    densities = np.asarray(densities)
+    return mesh, np.asarray(densities)
+
+
+def trim_mesh(
+    mesh: o3d.geometry.TriangleMesh,
+    densities: np.ndarray,
+    points: np.ndarray,
+    colours: np.ndarray,
+    config: MeshConfig,
+    structure: StructureCalibration | None,
+    observed: np.ndarray | None = None,
+) -> o3d.geometry.TriangleMesh:
+    """The Poisson surface trimmed and coloured from its samples (see the module docstring), in place.
+
+    ``observed`` (N bool, default all) marks the samples of mapped Gaussians, as opposed to those
+    structure completion added: a vertex outside the structure boundary stays when it lies within
+    ``support_radius_m`` of an observed sample (the boundary, from line endpoints, can miss a part
+    of the scene the camera saw, such as a room through a door).
+    """
     vertices = np.asarray(mesh.vertices)
     remove = densities < np.quantile(densities, config.density_trim_quantile)
-    distance = cKDTree(points).query(vertices, distance_upper_bound=config.support_radius_m)[0]
+    tree = cKDTree(points)
+    distance = tree.query(vertices, distance_upper_bound=config.support_radius_m)[0]
     remove |= ~np.isfinite(distance)
     if structure is not None:
-        remove |= ~inside_boundary(vertices, structure, config.boundary_margin_m)
+        outside = np.flatnonzero(~inside_boundary(vertices, structure, config.boundary_margin_m))
+        observed_points = points if observed is None else points[observed]
+        if len(outside) and len(observed_points):
+            near = cKDTree(observed_points).query(
+                vertices[outside], distance_upper_bound=config.support_radius_m
+            )[0]
+            outside = outside[~np.isfinite(near)]
+        remove[outside] = True
     mesh.remove_vertices_by_mask(remove)
     mesh.remove_unreferenced_vertices()
-    nearest = cKDTree(points).query(np.asarray(mesh.vertices))[1]
+    nearest = tree.query(np.asarray(mesh.vertices))[1]
     mesh.vertex_colors = o3d.utility.Vector3dVector(colours[nearest])
     mesh.compute_vertex_normals()
     logger.info(
