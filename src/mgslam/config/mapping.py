@@ -26,6 +26,11 @@ class MappingConfig:
         gt=0,
         le=1,
     )
+    full_resolution_depth: bool = doc_field(
+        False,
+        "keyframe depth and labels are kept at the refinement resolution like the colour (True), "
+        "else at the mapping resolution and upsampled for the refinement (half the memory at half scale)",
+    )
     iters_per_keyframe: int = doc_field(
         150, "optimisation iterations after each keyframe (paper n_map)", ge=0
     )
@@ -39,6 +44,21 @@ class MappingConfig:
         "share of a keyframe's iterations that render the new keyframe itself; the rest cycle the window",
         ge=0,
         le=1,
+    )
+    plateau_window: int = doc_field(
+        0,
+        "a keyframe's optimisation stops early once the mean loss of its own last this-many renders "
+        "improved by less than plateau_min_gain on the previous as many (0 = always the full count)",
+        ge=0,
+    )
+    plateau_min_gain: float = doc_field(
+        0.01, "relative loss improvement between two plateau windows below which the loss has plateaued",
+        ge=0, lt=1,
+    )
+    refine_loss_weighted: bool = doc_field(
+        False,
+        "after one pass over every keyframe, the final refinement draws views with probability "
+        "proportional to their last loss (the worst views get the most steps; False = round robin)",
     )
     # --- insertion ----------------------------------------------------------------------------
     downsample_ratio: int = doc_field(
@@ -124,6 +144,12 @@ class MappingConfig:
         "Gaussians larger than this fraction of the scene extent are split, smaller ones cloned",
         gt=0,
         lt=1,
+    )
+    densify_max_growth: float = doc_field(
+        0.0,
+        "one densification step adds at most this fraction of the map's size, the Gaussians with the "
+        "largest gradients first (0 = no limit but max_gaussians)",
+        ge=0,
     )
     max_gaussians: int = doc_field(
         2_000_000, "densification stops when the map holds this many Gaussians", gt=0

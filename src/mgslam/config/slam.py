@@ -51,6 +51,17 @@ class SlamConfig:
         ge=0,
         le=1,
     )
+    map_closing_min_seen_fraction: float = doc_field(
+        0.95,
+        "when the sequence ends, the frames tracked since the last mapped one are mapped too (the one "
+        "showing most new surface first) while the recent mapped frames saw less than this share of "
+        "one of them (0 = off: surface first seen at the very end stays unmapped)",
+        ge=0,
+        le=1,
+    )
+    map_closing_max_frames: int = doc_field(
+        3, "at most this many such closing mapping frames at the end of the sequence", ge=0
+    )
     tracking: TrackingConfig = field(default_factory=TrackingConfig, metadata={"doc": "the tracker"})
     mapping: MappingConfig = field(
         default_factory=lambda: MAPPING_PRESETS["cpu"], metadata={"doc": "the Gaussian mapping backend"}

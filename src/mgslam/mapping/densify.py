@@ -52,17 +52,24 @@ def densify(gmap: GaussianMap, stats: GradientStats, config: MappingConfig,
     """Clones small and splits large high-gradient Gaussians; returns ``(n_cloned, n_split)``.
 
     Children keep their parent's anchor keyframe, colour, opacity and semantic feature; split
-    parents are removed. Nothing happens once the map holds ``config.max_gaussians``.
+    parents are removed. Nothing happens once the map holds ``config.max_gaussians``; with
+    ``config.densify_max_growth`` a step adds at most that fraction of the map, the largest mean
+    gradients first.
     """
     n = len(gmap)
     if n == 0 or n >= config.max_gaussians or len(stats.count) != n:
         return 0, 0
-    high = (stats.mean_grad() >= config.densify_grad_threshold) & (stats.count > 0)
+    mean_grad = stats.mean_grad()
+    high = (mean_grad >= config.densify_grad_threshold) & (stats.count > 0)
     max_scale = torch.exp(gmap.log_scales.detach().max(dim=1).values).cpu()
     big = max_scale > config.percent_dense * gmap.scene_extent_m
     budget = config.max_gaussians - n
-    clone = _limit(high & ~big, budget)
-    split = _limit(high & big, (budget - int(clone.sum())) // (SPLIT_CHILDREN - 1))
+    if config.densify_max_growth > 0:
+        budget = min(budget, math.ceil(config.densify_max_growth * n))
+    # a split adds SPLIT_CHILDREN - 1 Gaussians, a clone one: rank every candidate by its gradient
+    high = _limit(high, budget, mean_grad, torch.where(big, SPLIT_CHILDREN - 1, 1))
+    clone = high & ~big
+    split = high & big
     params = {name: p.detach() for name, p in gmap.parameters().items()}
     if bool(clone.any()):
         gmap.append({name: params[name][clone] for name in PARAM_NAMES}, gmap.anchor_kf[clone])
@@ -76,12 +83,15 @@ def densify(gmap: GaussianMap, stats: GradientStats, config: MappingConfig,
     return int(clone.sum()), int(split.sum())
 
 
-def _limit(mask: torch.Tensor, budget: int) -> torch.Tensor:
-    """``mask`` with only its first ``budget`` true entries kept."""
-    if int(mask.sum()) <= budget:
+def _limit(mask: torch.Tensor, budget: int, score: torch.Tensor, cost: torch.Tensor) -> torch.Tensor:
+    """``mask`` with only its highest-``score`` true entries kept whose ``cost`` sums to <= ``budget``."""
+    chosen = torch.nonzero(mask)[:, 0]
+    if int(cost[chosen].sum()) <= budget:
         return mask
+    order = chosen[torch.argsort(score[chosen], descending=True, stable=True)]
+    fits = torch.cumsum(cost[order], 0) <= budget
     out = torch.zeros_like(mask)
-    out[torch.nonzero(mask)[:budget, 0]] = True
+    out[order[fits]] = True
     return out
 
 

@@ -225,6 +225,12 @@ class GaussianMap:
         Means become ``R @ mean + t`` and rotations ``q(R) ⊗ q`` (computed in float64); nothing
         else changes. Used when bundle adjustment moves the keyframe:
         ``world_new_from_world_old = world_from_cam_new @ inv(world_from_cam_old)``.
+
+        The Adam moments of the moved rows turn with them, so the next steps continue in the new
+        frame as they would have in the old: the first moments of means and quaternions (gradients,
+        which transform like the parameters: ``R`` and the left multiplication ``L(q(R))``, both
+        orthogonal) are multiplied by that matrix, the second (per-coordinate squares) by its
+        element-wise square, which keeps their sum and is exact for axis permutations.
         """
         delta = np.asarray(world_new_from_world_old, dtype=np.float64)
         mask = self.anchor_kf == int(kf_id)
@@ -238,6 +244,14 @@ class GaussianMap:
             rotated = quat_multiply_xyzw(matrix_to_quat_xyzw(delta[:3, :3])[None], quats)
             self._params["means"][mask] = torch.from_numpy(moved).to(self.device, torch.float32)
             self._params["quats_xyzw"][mask] = torch.from_numpy(rotated).to(self.device, torch.float32)
+        left = quat_multiply_xyzw(matrix_to_quat_xyzw(delta[:3, :3])[None], np.eye(4)).T  # L(q) @ b = q ⊗ b
+        for name, matrix in (("means", delta[:3, :3]), ("quats_xyzw", left)):
+            moments = self._moments(name)
+            if moments is None:
+                continue
+            first = torch.from_numpy(matrix.T).to(self.device, torch.float32)
+            moments[0][mask] = moments[0][mask] @ first
+            moments[1][mask] = moments[1][mask] @ (first * first)
         return count
 
     # ------------------------------------------------------------------- (de)serialisation

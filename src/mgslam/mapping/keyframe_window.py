@@ -1,7 +1,10 @@
 """Keyframes kept for mapping and the optimisation window.
 
-A keyframe is stored compactly (uint8 colour and labels, float32 depth, its line segments) at the
-largest resolution mapping needs, and turned into loss targets at any resolution on demand. The
+A keyframe is stored compactly (uint8 colour and labels, float32 depth, its line segments) and
+turned into loss targets at any resolution on demand. Colour is kept at the largest resolution
+mapping needs (the refinement's, where full-resolution renders must stay sharp); depth and labels
+at the mapping resolution unless ``config.full_resolution_depth`` (a 640×480 keyframe: 1.3 instead
+of 2.5 MB at half-resolution mapping), and upsampled (nearest) for a larger target. The
 window of a new keyframe is itself, its most recent predecessors and a few random older keyframes
 (so earlier parts of the map are not forgotten).
 """
@@ -25,13 +28,14 @@ _MAX_BLOCK_DEPTH_SPREAD = 0.02
 
 @dataclass
 class Keyframe:
-    """One keyframe at its storage resolution (the larger of the mapping and refinement ones).
+    """One keyframe: colour at its storage resolution (the larger of the mapping and refinement
+    ones), depth and labels at that or the mapping resolution.
 
     Attributes:
         kf_id: the tracker's keyframe id.
         rgb: H×W×3 uint8.
-        depth_m: H×W float32 metres, 0 = invalid.
-        semantics: H×W uint8 class ids, or ``None``.
+        depth_m: h×w float32 metres, 0 = invalid (h×w = H×W or the mapping size).
+        semantics: h×w uint8 class ids, or ``None``.
         segments_px: N×4 fused line segments ``(x0, y0, x1, y1)`` in pixels of this storage size,
             or ``None``.
         world_from_cam: 4×4 float64 current pose estimate.
@@ -55,9 +59,9 @@ class Keyframe:
         size = (width or self.size[0], height or self.size[1])
         same = size == self.size
         rgb = self.rgb if same else cv2.resize(self.rgb, size, interpolation=cv2.INTER_AREA)
-        depth = self.depth_m if same else resize_depth(self.depth_m, *size)
+        depth = resize_depth(self.depth_m, *size)
         labels = self.semantics
-        if labels is not None and not same:
+        if labels is not None and labels.shape != (size[1], size[0]):
             labels = cv2.resize(labels, size, interpolation=cv2.INTER_NEAREST)
         weight = None
         if self.segments_px is not None and config.lambda_line > 0:
@@ -78,10 +82,13 @@ def rescale_pixels(points_px: np.ndarray, factor: float) -> np.ndarray:
 
 
 def resize_depth(depth_m: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Area-averaged depth over valid pixels; resampled pixels straddling a depth edge become 0."""
+    """Area-averaged depth over valid pixels; resampled pixels straddling a depth edge become 0.
+    Upsampling (both sides larger) repeats the nearest pixel."""
     depth = np.asarray(depth_m, dtype=np.float32)
     if depth.shape == (height, width):
         return depth.copy()
+    if width >= depth.shape[1] and height >= depth.shape[0]:
+        return cv2.resize(depth, (width, height), interpolation=cv2.INTER_NEAREST)
     valid = (depth > 0).astype(np.float32)
     size = (width, height)
     frac = cv2.resize(valid, size, interpolation=cv2.INTER_AREA)
@@ -102,8 +109,10 @@ def make_keyframe(
     camera: Camera,
     storage_camera: Camera,
     config: MappingConfig,
+    geometry_camera: Camera | None = None,
 ) -> Keyframe:
-    """Resizes one keyframe from ``camera``'s resolution to ``storage_camera``'s.
+    """Resizes one keyframe from ``camera``'s resolution to ``storage_camera``'s (colour) and
+    ``geometry_camera``'s (depth and labels; default ``storage_camera``).
 
     Args:
         rgb, depth_m, semantics: the full-resolution images (``camera``'s size).
@@ -116,14 +125,17 @@ def make_keyframe(
             f"{depth_m.shape[1]}x{depth_m.shape[0]}, the camera is {camera.width}x{camera.height}"
         )
     size = (storage_camera.width, storage_camera.height)
+    geometry_camera = geometry_camera or storage_camera
+    geometry_size = (geometry_camera.width, geometry_camera.height)
     depth = np.where(np.isfinite(depth_m), depth_m, 0).astype(np.float32)
     if config.max_depth_m > 0:
         depth = np.where(depth <= config.max_depth_m, depth, 0).astype(np.float32)
-    same = size == (camera.width, camera.height)
-    small_rgb = rgb.copy() if same else cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
+    full = (camera.width, camera.height)
+    small_rgb = rgb.copy() if size == full else cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
     labels = None
     if semantics is not None:
-        labels = semantics.copy() if same else cv2.resize(semantics, size, interpolation=cv2.INTER_NEAREST)
+        labels = (semantics.copy() if geometry_size == full
+                  else cv2.resize(semantics, geometry_size, interpolation=cv2.INTER_NEAREST))
     segments = None
     if line_segments_px is not None:
         segments = rescale_pixels(np.asarray(line_segments_px, dtype=np.float64).reshape(-1, 4),
@@ -131,7 +143,7 @@ def make_keyframe(
     return Keyframe(
         kf_id=int(kf_id),
         rgb=np.ascontiguousarray(small_rgb, dtype=np.uint8),
-        depth_m=resize_depth(depth, *size),
+        depth_m=resize_depth(depth, *geometry_size),
         semantics=None if labels is None else np.ascontiguousarray(labels, dtype=np.uint8),
         segments_px=segments,
         world_from_cam=np.asarray(world_from_cam, dtype=np.float64).copy(),

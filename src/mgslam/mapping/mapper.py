@@ -83,6 +83,7 @@ class Mapper:
         self.map_camera = self._scaled(self.config.resolution_scale)
         self.refine_camera = self._scaled(self.config.refine_resolution_scale)
         self._storage_camera = max(self.map_camera, self.refine_camera, key=lambda cam: cam.width)
+        self._geometry_camera = self._storage_camera if self.config.full_resolution_depth else self.map_camera
         self.seed = int(seed)
         self.generator = torch.Generator().manual_seed(self.seed)
         self.keyframes = KeyframeStore()
@@ -107,7 +108,7 @@ class Mapper:
         return len(self._map)
 
     def keyframe_nbytes(self) -> int:
-        """Bytes of the stored keyframe images (kept at the larger of mapping and refinement size)."""
+        """Bytes of the stored keyframe images (colour at the larger of mapping and refinement size)."""
         return self.keyframes.nbytes()
 
     def map_nbytes(self) -> int:
@@ -158,7 +159,8 @@ class Mapper:
             if kf_id in self.keyframes:
                 raise ValueError(f"keyframe {kf_id} was already added to the mapper")
             keyframe = make_keyframe(kf_id, frame.rgb, frame.depth, frame.semantics, world_from_cam,
-                                     line_segments_px, self.camera, self._storage_camera, self.config)
+                                     line_segments_px, self.camera, self._storage_camera, self.config,
+                                     self._geometry_camera)
             cam = self.map_camera
             targets = keyframe.targets(self.config, cam.width, cam.height)
             if len(self.keyframes) == 0 and self.config.scene_extent_m <= 0:
@@ -201,7 +203,9 @@ class Mapper:
                   final_prune_opacity: float | None = None) -> dict:
         """``n_iters`` Adam steps over ``window`` rendered through ``camera``.
 
-        ``focus`` gets ``current_fraction`` of the steps. ``targets`` caches loss targets by keyframe
+        ``focus`` gets ``current_fraction`` of the steps and may stop early (``plateau_window``);
+        without one the views take turns (or, with ``refine_loss_weighted``, are drawn by loss).
+        ``targets`` caches loss targets by keyframe
         (filled on the way); with ``None`` they are rebuilt at every step (bounded memory). Densify
         steps (and opacity resets every ``reset_every`` steps) happen before ``densify_until``. The
         closing prune uses ``final_prune_opacity`` (default ``config.prune_opacity``).
@@ -211,10 +215,12 @@ class Mapper:
         densify_until = n_iters if densify_until is None else densify_until
         grad_stats = GradientStats(len(gmap))
         totals = {"n_cloned": 0, "n_split": 0, "n_pruned": 0, "loss": float("nan"), "psnr_db": float("nan")}
-        others = [k for k in window if k != focus]
+        picker = _ViewPicker(window, focus, cfg, self.generator, weighted=focus is None and cfg.refine_loss_weighted)
+        plateau = _Plateau(cfg.plateau_window if focus is not None else 0, cfg.plateau_min_gain)
         start = time.perf_counter()
+        done = 0
         for it in range(n_iters):
-            kf_id = self._pick_view(it, focus, others)
+            kf_id = picker.pick(it)
             target = None if targets is None else targets.get(kf_id)
             if target is None:
                 target = self.keyframes[kf_id].targets(cfg, camera.width, camera.height)
@@ -226,9 +232,13 @@ class Mapper:
             loss.backward()
             grad_stats.accumulate(out, camera.width, camera.height)
             gmap.step()
+            done = it + 1
+            picker.observed(kf_id, parts["loss"])
             if kf_id == focus or focus is None:
                 totals["loss"] = parts["loss"]
                 totals["psnr_db"] = psnr(out.color, target.rgb)
+                if plateau.add(parts["loss"]):
+                    break
             if cfg.densify_every and (it + 1) % cfg.densify_every == 0 and it + 1 < densify_until:
                 cloned, split = densify(gmap, grad_stats, cfg, self.generator)
                 totals["n_cloned"] += cloned
@@ -239,18 +249,8 @@ class Mapper:
                 reset_opacity(gmap, cfg.opacity_reset_value)
         totals["n_pruned"] += prune(gmap, cfg, opacity_threshold=final_prune_opacity)
         elapsed_ms = (time.perf_counter() - start) * 1e3
-        totals.update(iters=n_iters, ms_per_iter=elapsed_ms / n_iters if n_iters else 0.0)
+        totals.update(iters=done, ms_per_iter=elapsed_ms / done if done else 0.0)
         return totals
-
-    def _pick_view(self, it: int, focus: int | None, others: list[int]) -> int:
-        if focus is None:
-            return others[it % len(others)]
-        if not others:
-            return focus
-        draw = torch.rand((), generator=self.generator)
-        if float(draw) < self.config.current_fraction:
-            return focus
-        return others[int(torch.randint(len(others), (), generator=self.generator))]
 
     # ------------------------------------------------------------------------ pose updates
     def apply_pose_updates(self, updates: dict[int, np.ndarray]) -> int:
@@ -322,3 +322,60 @@ class Mapper:
             self.keyframes.load_state_dict(state["keyframes"])
             self._map = GaussianMap(learning_rates(self.config), state["map"]["scene_extent_m"], SEMANTIC_DIM)
             self._map.load_state_dict(state["map"])
+
+
+class _ViewPicker:
+    """Which keyframe of ``window`` each optimisation step renders.
+
+    With a ``focus`` keyframe: the focus with probability ``current_fraction``, else a uniformly
+    drawn other one. Without: round robin over ``window``; ``weighted`` turns every step after the
+    first pass into a draw with probability proportional to each view's latest loss.
+    """
+
+    def __init__(self, window: list[int], focus: int | None, config: MappingConfig,
+                 generator: torch.Generator, weighted: bool) -> None:
+        self.window = window
+        self.focus = focus
+        self.others = [k for k in window if k != focus]
+        self.current_fraction = config.current_fraction
+        self.generator = generator
+        self.weighted = weighted
+        self.last_loss: dict[int, float] = {}
+
+    def pick(self, it: int) -> int:
+        if self.focus is None:
+            if self.weighted and it >= len(self.window):
+                losses = torch.tensor([self.last_loss[k] for k in self.window], dtype=torch.float64)
+                return self.window[int(torch.multinomial(losses.clamp_min(1e-12), 1, generator=self.generator))]
+            return self.window[it % len(self.window)]
+        if not self.others:
+            return self.focus
+        draw = torch.rand((), generator=self.generator)
+        if float(draw) < self.current_fraction:
+            return self.focus
+        return self.others[int(torch.randint(len(self.others), (), generator=self.generator))]
+
+    def observed(self, kf_id: int, loss: float) -> None:
+        """Records the loss of the view just rendered."""
+        self.last_loss[kf_id] = float(loss)
+
+
+class _Plateau:
+    """Says when a sequence of losses stopped improving: the mean of the last ``window`` values is
+    less than ``min_gain`` (relative) below the mean of the ``window`` before (``window`` 0: never)."""
+
+    def __init__(self, window: int, min_gain: float) -> None:
+        self.window = window
+        self.min_gain = min_gain
+        self.losses: list[float] = []
+
+    def add(self, loss: float) -> bool:
+        """Adds one loss; True when the losses have plateaued."""
+        if self.window <= 0:
+            return False
+        self.losses.append(float(loss))
+        if len(self.losses) < 2 * self.window:
+            return False
+        recent = float(np.mean(self.losses[-self.window:]))
+        before = float(np.mean(self.losses[-2 * self.window:-self.window]))
+        return recent > (1.0 - self.min_gain) * before

@@ -231,6 +231,7 @@ class SlamSystem:
             self.tracker.wait_for_mapping()
             self._send_pose_updates(self._worker)
             if self._worker is not None:
+                self._send_closing_frames(self._worker)
                 progress.note("finishing mapping")
                 self._worker.finish()
         finally:
@@ -337,9 +338,22 @@ class SlamSystem:
             self.mapping_frames.add_keyframe(result.keyframe_id, frame.depth, pose)
             worker.send(NewKeyframe(result.keyframe_id, frame, pose, result.line_segments_px))
         elif result.state != STATE_LOST:
-            extra = self.mapping_frames.propose(frame.timestamp, frame.depth, pose)
+            extra = self.mapping_frames.propose(frame.index, frame.timestamp, frame.depth, pose,
+                                                result.line_segments_px)
             if extra is not None:
                 worker.send(NewKeyframe(extra.id, frame, pose, result.line_segments_px))
+
+    def _send_closing_frames(self, worker: MappingWorker) -> None:
+        """The end of the sequence: the last frames' new surface is mapped before the refinement
+        (:meth:`MappingFrames.closing_frames`)."""
+        picked = self.mapping_frames.closing_frames(
+            self.config.map_closing_min_seen_fraction, self.config.map_closing_max_frames
+        )
+        for pending, mapping_frame in picked:
+            frame = self.sequence[pending.index]
+            logger.info("closing mapping frame: frame %d (new surface at the end of the sequence)", pending.index)
+            worker.send(NewKeyframe(mapping_frame.id, frame, mapping_frame.world_from_cam.copy(),
+                                    pending.line_segments_px))
 
     def _send_pose_updates(self, worker: MappingWorker | None) -> None:
         updates = self.tracker.pop_pose_updates()
@@ -428,6 +442,7 @@ class SlamSystem:
                 "keyframes_mapped": len(kf_stats),
                 "ms_per_keyframe": _mean([s["wall_ms"] for s in kf_stats]),
                 "ms_per_iter": _mean([s.get("ms_per_iter", float("nan")) for s in kf_stats]),
+                "iters_per_keyframe": _mean([s.get("iters", float("nan")) for s in kf_stats]),
                 "refine": self._state.refine_stats,
             }
         self.run_dir.write_run_metrics(metrics)

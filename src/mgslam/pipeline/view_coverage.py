@@ -37,24 +37,42 @@ class ViewCoverage:
         self._rays = camera.pixel_rays(self._step).astype(np.float64)
         self._keyframes: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=n_keyframes)
 
-    def _grid(self, depth_m: np.ndarray) -> np.ndarray:
-        return np.asarray(depth_m, np.float64)[:: self._step, :: self._step]
+    def __len__(self) -> int:
+        """How many keyframes are remembered."""
+        return len(self._keyframes)
+
+    def widened(self, n_keyframes: int) -> ViewCoverage:
+        """A copy that remembers the same keyframes and up to ``n_keyframes`` in all."""
+        copy = ViewCoverage(self.camera, n_keyframes, self.depth_tolerance_rel)
+        copy._keyframes.extend(self._keyframes)
+        return copy
+
+    def grid(self, depth_m: np.ndarray) -> np.ndarray:
+        """The coarse depth grid (a float64 copy of every ``step``-th pixel) that stands for an
+        H×W depth image (metres, 0 = invalid) in :meth:`add_keyframe` and :meth:`seen_fraction`."""
+        depth = np.asarray(depth_m, np.float64)
+        if depth.shape == self._rays.shape[:2]:
+            return depth.copy()  # already a grid
+        if depth.shape != (self.camera.height, self.camera.width):
+            raise ValueError(f"depth is {depth.shape[1]}x{depth.shape[0]}, the camera is "
+                             f"{self.camera.width}x{self.camera.height}")
+        return depth[:: self._step, :: self._step].copy()
 
     def add_keyframe(self, depth_m: np.ndarray, world_from_cam: np.ndarray) -> None:
-        """Remembers a keyframe: its H×W depth (metres, 0 = invalid) and 4×4 pose."""
-        self._keyframes.append((self._grid(depth_m), invert(world_from_cam)))
+        """Remembers a keyframe: its H×W depth (metres, 0 = invalid) or its :meth:`grid`, and 4×4 pose."""
+        self._keyframes.append((self.grid(depth_m), invert(world_from_cam)))
 
     def seen_fraction(self, depth_m: np.ndarray, world_from_cam: np.ndarray) -> float:
         """Share (0..1) of a frame's valid grid points that a remembered keyframe sees.
 
         Args:
-            depth_m: H×W depth of the frame (metres, 0 = invalid).
+            depth_m: H×W depth of the frame (metres, 0 = invalid), or its :meth:`grid`.
             world_from_cam: 4×4 estimated pose of the frame.
 
         Returns:
             1.0 when nothing is remembered yet or the frame has no valid depth.
         """
-        grid = self._grid(depth_m)
+        grid = self.grid(depth_m)
         valid = grid > 0
         if not self._keyframes or not valid.any():
             return 1.0

@@ -56,6 +56,17 @@ def test_densify_respects_the_budget():
     assert len(gmap) == 4
 
 
+def test_densify_growth_cap_keeps_the_largest_gradients():
+    gmap, stats = three_gaussians()
+    stats.grad_sum[1] = 6e-3  # B (to be split: one Gaussian more) above A (to be cloned)
+    capped = replace(MappingConfig(), densify_max_growth=0.2)  # ceil(0.2 * 3) = 1 new Gaussian
+    assert densify(gmap, stats, capped, torch.Generator().manual_seed(0)) == (0, 1)
+    assert len(gmap) == 4 and gmap.anchor_kf.tolist() == [10, 12, 11, 11]
+    gmap, stats = three_gaussians()
+    wider = replace(MappingConfig(), densify_max_growth=0.5)  # 2 new: both
+    assert densify(gmap, stats, wider, torch.Generator().manual_seed(0)) == (1, 1)
+
+
 def test_prune_spares_young_gaussians_and_removes_huge_ones():
     gmap, _ = three_gaussians()
     cfg = replace(MappingConfig(), prune_opacity=0.8, prune_min_age_iters=5)

@@ -128,3 +128,42 @@ def test_colors_and_size():
     gmap.set_rows("sh_dc", torch.ones(10, dtype=torch.bool), torch.zeros(10, 3))
     torch.testing.assert_close(gmap.colors(), torch.full((10, 3), 0.5))
     assert gmap.nbytes() == 10 * (3 + 3 + 4 + 1 + 3 + 3) * 4 + 10 * 16
+
+
+def _fit_steps(gmap, target_means, target_quats, n):
+    """``n`` Adam steps on a loss that pulls means and quaternions towards targets (anisotropically)."""
+    weights = torch.tensor([1.0, 3.0, 0.5])
+    for _ in range(n):
+        p = gmap.parameters()
+        loss = ((p["means"] - target_means) ** 2 * weights).sum() + ((p["quats_xyzw"] - target_quats) ** 4).sum()
+        gmap.zero_grad()
+        loss.backward()
+        gmap.step()
+
+
+def test_pose_update_rotates_the_adam_moments_so_optimisation_continues_as_in_the_old_frame():
+    # A half turn about z (with a translation) permutes coordinates up to sign: Adam is then exactly
+    # equivariant, so "optimise, move, optimise" must equal "optimise the moved problem throughout".
+    delta = exp_se3(np.array([0.3, -0.1, 0.2, 0.0, 0.0, math.pi]))
+    rot = torch.from_numpy(delta[:3, :3]).float()
+    q_delta = torch.tensor([0.0, 0.0, 1.0, 0.0])
+    rows = random_rows(6, seed=4)
+    targets = random_rows(6, seed=5)
+    moved_rows = dict(rows, means=rows["means"] @ rot.T + torch.from_numpy(delta[:3, 3]).float(),
+                      quats_xyzw=torch.from_numpy(quat_multiply_xyzw(q_delta.numpy(), rows["quats_xyzw"].numpy())).float())
+    moved_targets = (targets["means"] @ rot.T + torch.from_numpy(delta[:3, 3]).float(),
+                     torch.from_numpy(quat_multiply_xyzw(q_delta.numpy(), targets["quats_xyzw"].numpy())).float())
+    weights_in_new_frame = torch.tensor([1.0, 3.0, 0.5])  # a half turn about z keeps the axes' weights
+    assert torch.equal((rot * rot) @ weights_in_new_frame, weights_in_new_frame)
+
+    gmap = GaussianMap(LearningRates(), scene_extent_m=2.0)
+    gmap.append(rows, 0)
+    _fit_steps(gmap, targets["means"], targets["quats_xyzw"], 5)
+    assert gmap.transform_anchored(0, delta) == 6
+    _fit_steps(gmap, *moved_targets, 5)
+
+    twin = GaussianMap(LearningRates(), scene_extent_m=2.0)
+    twin.append(moved_rows, 0)
+    _fit_steps(twin, *moved_targets, 10)
+    for name in ("means", "quats_xyzw"):
+        torch.testing.assert_close(gmap.parameters()[name], twin.parameters()[name], rtol=1e-5, atol=1e-6)

@@ -9,6 +9,7 @@ from mgslam.geometry import exp_se3
 from mgslam.io.checkpoint_file import read_checkpoint, write_checkpoint
 from mgslam.io.ply_gaussians import SH_C0, read_gaussian_ply
 from mgslam.mapping import Mapper
+from mgslam.mapping.mapper import _Plateau, _ViewPicker
 from mgslam.mapping.gaussian_map import PARAM_NAMES
 from mgslam.render import GaussianParams, render
 
@@ -129,8 +130,45 @@ def test_half_resolution_mapping_with_full_resolution_refinement(wall):
     assert (mapper.map_camera.width, mapper.map_camera.height) == (32, 24)
     assert stats["n_inserted"] == pytest.approx(32 * 24 / 8, rel=0.3)
     assert mapper.keyframes[0].size == (64, 48)
-    assert mapper.keyframe_nbytes() == 64 * 48 * (3 + 4 + 1)
+    # Colour at the refinement's full size, depth and labels at the mapping size.
+    assert mapper.keyframes[0].depth_m.shape == mapper.keyframes[0].semantics.shape == (24, 32)
+    assert mapper.keyframe_nbytes() == 64 * 48 * 3 + 32 * 24 * (4 + 1)
+    full = Mapper(wall.camera, replace(config, full_resolution_depth=True), seed=0)
+    add(full, wall, 0, 0.0)
+    assert full.keyframe_nbytes() == 64 * 48 * (3 + 4 + 1)
+    target = mapper.keyframes[0].targets(config)  # upsampled depth: the wall's, exactly
+    assert target.depth_m.shape == (48, 64) and torch.all(target.depth_m == wall.wall_z_m)
     assert mapper.refine()["iters"] == 3
     small = Mapper(wall.camera, replace(config, refine_resolution_scale=0.5), seed=0)
     add(small, wall, 0, 0.0)
     assert small.keyframes[0].size == (32, 24)
+
+
+def test_a_keyframe_stops_optimising_when_its_loss_plateaus(wall):
+    config = replace(FAST, iters_per_keyframe=120, densify_every=0, current_fraction=1.0)
+    full = Mapper(wall.camera, config, seed=0)
+    stopped = Mapper(wall.camera, replace(config, plateau_window=5, plateau_min_gain=0.02), seed=0)
+    full_stats, stopped_stats = add(full, wall, 0, 0.0), add(stopped, wall, 0, 0.0)
+    assert full_stats["iters"] == 120
+    assert 10 <= stopped_stats["iters"] < 120
+    # It stopped where 5 more steps gain under 2 %: the full count ends at most a little lower.
+    assert full_stats["loss"] <= stopped_stats["loss"] < 1.5 * full_stats["loss"] + 1e-3
+    losses = [1.0] * 10
+    plateau = _Plateau(5, 0.02)
+    assert [plateau.add(x) for x in losses] == [False] * 9 + [True]
+    falling = _Plateau(5, 0.02)
+    assert not any(falling.add(0.9**t) for t in range(40))  # 5 steps of -10 % each: never flat
+    assert not any(_Plateau(0, 0.02).add(1.0) for _ in range(40))  # window 0: off
+
+
+def test_loss_weighted_refinement_draws_views_in_proportion_to_their_loss():
+    picker = _ViewPicker([3, 5, 8], None, MappingConfig(), torch.Generator().manual_seed(0), weighted=True)
+    assert [picker.pick(it) for it in range(3)] == [3, 5, 8]  # the first pass is round robin
+    for kf_id, loss in ((3, 0.1), (5, 0.3), (8, 0.0)):
+        picker.observed(kf_id, loss)
+    draws = [picker.pick(it) for it in range(3, 4003)]
+    assert draws.count(8) == 0
+    assert draws.count(5) / len(draws) == pytest.approx(0.75, abs=0.03)
+    plain = _ViewPicker([3, 5, 8], None, MappingConfig(), torch.Generator(), weighted=False)
+    plain.observed(5, 9.0)
+    assert [plain.pick(it) for it in range(3, 9)] == [3, 5, 8, 3, 5, 8]

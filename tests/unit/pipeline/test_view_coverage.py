@@ -55,3 +55,17 @@ def test_only_the_last_keyframes_are_remembered():
     coverage.add_keyframe(_wall_depth(), _pose(10.0))
     coverage.add_keyframe(_wall_depth(), _pose(20.0))
     assert coverage.seen_fraction(_wall_depth(), _pose()) == 0.0
+
+
+def test_a_coarse_grid_stands_for_its_depth_image_and_a_widened_copy_keeps_the_keyframes():
+    coverage = ViewCoverage(CAMERA, n_keyframes=1)
+    coverage.add_keyframe(_wall_depth(), _pose())
+    grid = coverage.grid(_wall_depth())
+    assert grid.shape == (30, 40) and np.all(grid == WALL_M)
+    assert coverage.seen_fraction(grid, _pose(1.6)) == coverage.seen_fraction(_wall_depth(), _pose(1.6))
+    with pytest.raises(ValueError, match="the camera is 160x120"):
+        coverage.grid(np.ones((10, 10)))
+    wide = coverage.widened(3)
+    wide.add_keyframe(grid, _pose(1.6))
+    assert len(wide) == 2 and len(coverage) == 1  # the original keeps its one keyframe
+    assert wide.seen_fraction(grid, _pose(0.8)) == 1.0 > coverage.seen_fraction(grid, _pose(0.8))
