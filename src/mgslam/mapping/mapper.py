@@ -215,7 +215,8 @@ class Mapper:
         densify_until = n_iters if densify_until is None else densify_until
         grad_stats = GradientStats(len(gmap))
         totals = {"n_cloned": 0, "n_split": 0, "n_pruned": 0, "loss": float("nan"), "psnr_db": float("nan")}
-        picker = _ViewPicker(window, focus, cfg, self.generator, weighted=focus is None and cfg.refine_loss_weighted)
+        weighted = focus is None and cfg.refine_loss_weighted
+        picker = _ViewPicker(window, focus, cfg, self.generator, weighted=weighted)
         plateau = _Plateau(cfg.plateau_window if focus is not None else 0, cfg.plateau_min_gain)
         start = time.perf_counter()
         done = 0
@@ -346,7 +347,8 @@ class _ViewPicker:
         if self.focus is None:
             if self.weighted and it >= len(self.window):
                 losses = torch.tensor([self.last_loss[k] for k in self.window], dtype=torch.float64)
-                return self.window[int(torch.multinomial(losses.clamp_min(1e-12), 1, generator=self.generator))]
+                draw = torch.multinomial(losses.clamp_min(1e-12), 1, generator=self.generator)
+                return self.window[int(draw)]
             return self.window[it % len(self.window)]
         if not self.others:
             return self.focus

@@ -96,7 +96,9 @@ class MappingFrames:
         if self._latest_kf is None:
             return None
         grid = self._coverage.grid(depth_m)
-        if self.min_seen_fraction <= 0 or self._coverage.seen_fraction(grid, world_from_cam) >= self.min_seen_fraction:
+        new_surface = (self.min_seen_fraction > 0
+                       and self._coverage.seen_fraction(grid, world_from_cam) < self.min_seen_fraction)
+        if not new_surface:
             anchor_from_cam = invert(self._keyframe_poses[self._latest_kf]) @ world_from_cam
             self._pending.append(PendingFrame(int(frame_index), float(timestamp), grid, anchor_from_cam,
                                               line_segments_px))
@@ -118,7 +120,9 @@ class MappingFrames:
         self._pending = []
         return frame
 
-    def closing_frames(self, min_seen_fraction: float, max_frames: int) -> list[tuple[PendingFrame, MappingFrame]]:
+    def closing_frames(
+        self, min_seen_fraction: float, max_frames: int
+    ) -> list[tuple[PendingFrame, MappingFrame]]:
         """Mapping frames for the end of the sequence, from the frames tracked since the last mapped one.
 
         Greedy: while fewer than ``max_frames`` were picked, the remembered frame whose view the
@@ -138,7 +142,7 @@ class MappingFrames:
         self._coverage = self._coverage.widened(len(self._coverage) + max_frames)  # keep what was seen
         while candidates and len(picked) < max_frames:
             poses = [anchor_pose @ c.anchor_from_cam for c in candidates]
-            seen = [self._coverage.seen_fraction(c.grid, pose) for c, pose in zip(candidates, poses, strict=True)]
+            seen = [self._coverage.seen_fraction(c.grid, p) for c, p in zip(candidates, poses, strict=True)]
             best = int(np.argmin(seen))
             if seen[best] >= min_seen_fraction:
                 break

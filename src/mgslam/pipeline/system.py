@@ -351,7 +351,7 @@ class SlamSystem:
         )
         for pending, mapping_frame in picked:
             frame = self.sequence[pending.index]
-            logger.info("closing mapping frame: frame %d (new surface at the end of the sequence)", pending.index)
+            logger.info("closing mapping frame: frame %d (new surface at the sequence's end)", pending.index)
             worker.send(NewKeyframe(mapping_frame.id, frame, mapping_frame.world_from_cam.copy(),
                                     pending.line_segments_px))
 

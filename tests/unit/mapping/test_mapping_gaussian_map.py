@@ -135,7 +135,8 @@ def _fit_steps(gmap, target_means, target_quats, n):
     weights = torch.tensor([1.0, 3.0, 0.5])
     for _ in range(n):
         p = gmap.parameters()
-        loss = ((p["means"] - target_means) ** 2 * weights).sum() + ((p["quats_xyzw"] - target_quats) ** 4).sum()
+        loss = ((p["means"] - target_means) ** 2 * weights).sum()
+        loss = loss + ((p["quats_xyzw"] - target_quats) ** 4).sum()
         gmap.zero_grad()
         loss.backward()
         gmap.step()
@@ -149,10 +150,13 @@ def test_pose_update_rotates_the_adam_moments_so_optimisation_continues_as_in_th
     q_delta = torch.tensor([0.0, 0.0, 1.0, 0.0])
     rows = random_rows(6, seed=4)
     targets = random_rows(6, seed=5)
-    moved_rows = dict(rows, means=rows["means"] @ rot.T + torch.from_numpy(delta[:3, 3]).float(),
-                      quats_xyzw=torch.from_numpy(quat_multiply_xyzw(q_delta.numpy(), rows["quats_xyzw"].numpy())).float())
-    moved_targets = (targets["means"] @ rot.T + torch.from_numpy(delta[:3, 3]).float(),
-                     torch.from_numpy(quat_multiply_xyzw(q_delta.numpy(), targets["quats_xyzw"].numpy())).float())
+    shift = torch.from_numpy(delta[:3, 3]).float()
+
+    def turned(quats):
+        return torch.from_numpy(quat_multiply_xyzw(q_delta.numpy(), quats.numpy())).float()
+
+    moved_rows = dict(rows, means=rows["means"] @ rot.T + shift, quats_xyzw=turned(rows["quats_xyzw"]))
+    moved_targets = (targets["means"] @ rot.T + shift, turned(targets["quats_xyzw"]))
     weights_in_new_frame = torch.tensor([1.0, 3.0, 0.5])  # a half turn about z keeps the axes' weights
     assert torch.equal((rot * rot) @ weights_in_new_frame, weights_in_new_frame)
 

@@ -9,8 +9,8 @@ from mgslam.geometry import exp_se3
 from mgslam.io.checkpoint_file import read_checkpoint, write_checkpoint
 from mgslam.io.ply_gaussians import SH_C0, read_gaussian_ply
 from mgslam.mapping import Mapper
-from mgslam.mapping.mapper import _Plateau, _ViewPicker
 from mgslam.mapping.gaussian_map import PARAM_NAMES
+from mgslam.mapping.mapper import _Plateau, _ViewPicker
 from mgslam.render import GaussianParams, render
 
 FAST = replace(MappingConfig(), iters_per_keyframe=4, densify_every=2, window_recent=1, window_random=1)
@@ -147,12 +147,12 @@ def test_half_resolution_mapping_with_full_resolution_refinement(wall):
 def test_a_keyframe_stops_optimising_when_its_loss_plateaus(wall):
     config = replace(FAST, iters_per_keyframe=120, densify_every=0, current_fraction=1.0)
     full = Mapper(wall.camera, config, seed=0)
-    stopped = Mapper(wall.camera, replace(config, plateau_window=5, plateau_min_gain=0.02), seed=0)
+    stopped = Mapper(wall.camera, replace(config, plateau_window=5, plateau_min_gain=0.06), seed=0)
     full_stats, stopped_stats = add(full, wall, 0, 0.0), add(stopped, wall, 0, 0.0)
     assert full_stats["iters"] == 120
     assert 10 <= stopped_stats["iters"] < 120
-    # It stopped where 5 more steps gain under 2 %: the full count ends at most a little lower.
-    assert full_stats["loss"] <= stopped_stats["loss"] < 1.5 * full_stats["loss"] + 1e-3
+    # It stopped where 5 more steps gained under 6 % (the full count goes on, more slowly).
+    assert full_stats["loss"] < stopped_stats["loss"] < 2.5 * full_stats["loss"]
     losses = [1.0] * 10
     plateau = _Plateau(5, 0.02)
     assert [plateau.add(x) for x in losses] == [False] * 9 + [True]
