@@ -3,8 +3,11 @@
 For each keyframe the :class:`Mapper` resizes the images to the mapping resolution, inserts
 Gaussians where the map does not yet cover the observed depth, then runs ``iters_per_keyframe``
 Adam steps, each rendering one view of the window (the new keyframe, its latest predecessors and
-random older keyframes) against colour, depth and semantic targets with line pixels re-weighted.
-3DGS densification runs every ``densify_every`` steps. Gaussians below ``prune_opacity`` are
+random older keyframes) against colour, depth and semantic targets with line pixels re-weighted;
+with ``plateau_window`` it stops early once the new keyframe's own loss stops falling.
+3DGS densification runs every ``densify_every`` steps (at most ``densify_max_growth`` of the map at a
+time). The final refinement takes turns over the keyframes, or (``refine_loss_weighted``) after one
+pass draws them by their latest loss, so the worst views get the most steps. Gaussians below ``prune_opacity`` are
 pruned *before* insertion (and before the final refinement), never as the last step, so that the
 holes a prune opens are filled by insertion and repaired by the optimisation that follows.
 
