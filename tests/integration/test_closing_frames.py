@@ -22,7 +22,8 @@ LAST_FRAMES = 3
 
 def _run(sequence, root, closing: float) -> tuple[SlamSystem, float]:
     """One run; returns it and the mean PSNR (dB) of its last frames rendered at their tracked poses."""
-    config = SlamConfig(mapping=MAPPING, mesh=MeshConfig(enabled=False), map_closing_min_seen_fraction=closing)
+    config = SlamConfig(mapping=MAPPING, mesh=MeshConfig(enabled=False),
+                        map_closing_min_seen_fraction=closing)
     config = dataclasses.replace(config, structure=dataclasses.replace(config.structure, enabled=False))
     system = SlamSystem(sequence, config, RunDirectory(root))
     system.run(show_progress=False)

@@ -7,9 +7,10 @@ random older keyframes) against colour, depth and semantic targets with line pix
 with ``plateau_window`` it stops early once the new keyframe's own loss stops falling.
 3DGS densification runs every ``densify_every`` steps (at most ``densify_max_growth`` of the map at a
 time). The final refinement takes turns over the keyframes, or (``refine_loss_weighted``) after one
-pass draws them by their latest loss, so the worst views get the most steps. Gaussians below ``prune_opacity`` are
-pruned *before* insertion (and before the final refinement), never as the last step, so that the
-holes a prune opens are filled by insertion and repaired by the optimisation that follows.
+pass draws them by their latest loss, so the worst views get the most steps. Gaussians below
+``prune_opacity`` are pruned *before* insertion (and before the final refinement), never as the last
+step, so that the holes a prune opens are filled by insertion and repaired by the optimisation that
+follows.
 
 Thread-safety: every public method takes the mapper's lock, so a viewer thread may call
 :meth:`Mapper.render_view` while the mapping thread optimises; the size queries
