@@ -280,7 +280,8 @@ class Mapper:
 
     # -------------------------------------------------------------------------- refinement
     def refine(self, n_iters: int | None = None) -> dict:
-        """Final refinement over every keyframe at ``refine_resolution_scale`` (shuffled round robin).
+        """Final refinement over every keyframe at ``refine_resolution_scale`` (shuffled round robin;
+        with ``refine_loss_weighted``, after one such pass, views drawn in proportion to their loss).
 
         It starts with the ``prune_opacity`` prune, so the optimisation can fill what it removes
         (pruning last costs PSNR: nothing repairs the holes), and ends with the 3DGS 0.005 one.
