@@ -201,6 +201,12 @@ class MappingConfig:
 #: at ground-truth poses: held-out views 32.9 -> 33.9 dB, training views 40.3 -> 40.1 dB; through
 #: ``mgslam run``: depth L1 of the training views 0.53 -> 0.35 cm on icl_office_kt0 and
 #: 0.95 -> 0.41 cm on aicl_livingroom1_micro, for 0.7 and 0.2 dB of training-view PSNR).
+#:
+#: The schedule levers (``benchmarks/mapping_schedule.py --frames 60 --width 160 --parallel 7``, the
+#: room's first 60 frames at 160x120, load 20-32, each against main's schedule in the same run):
+#: depth and labels at mapping resolution: keyframe images 0.5x, PSNR +0.1 dB (on by default);
+#: ``plateau_window=8``: CPU 0.96x, PSNR +0.1 dB; ``refine_loss_weighted``: -0.7 dB (off);
+#: ``densify_max_growth=0.05``: CPU 0.26x, 0.06x Gaussians, but -4.4 dB on training views (off).
 MAPPING_PRESETS: dict[str, MappingConfig] = {
     "paper": replace(MappingConfig(), prune_opacity=0.6),
     "cpu": replace(MappingConfig(), resolution_scale=0.5, iters_per_keyframe=60, refine_iters=600,
