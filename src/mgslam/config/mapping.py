@@ -26,6 +26,11 @@ class MappingConfig:
         gt=0,
         le=1,
     )
+    full_resolution_depth: bool = doc_field(
+        False,
+        "keyframe depth and labels are kept at the refinement resolution like the colour (True), "
+        "else at the mapping resolution and upsampled for the refinement (half the memory at half scale)",
+    )
     iters_per_keyframe: int = doc_field(
         150, "optimisation iterations after each keyframe (paper n_map)", ge=0
     )
@@ -39,6 +44,21 @@ class MappingConfig:
         "share of a keyframe's iterations that render the new keyframe itself; the rest cycle the window",
         ge=0,
         le=1,
+    )
+    plateau_window: int = doc_field(
+        0,
+        "a keyframe's optimisation stops early once the mean loss of its own last this-many renders "
+        "improved by less than plateau_min_gain on the previous as many (0 = always the full count)",
+        ge=0,
+    )
+    plateau_min_gain: float = doc_field(
+        0.01, "relative loss improvement between two plateau windows below which the loss has plateaued",
+        ge=0, lt=1,
+    )
+    refine_loss_weighted: bool = doc_field(
+        False,
+        "after one pass over every keyframe, the final refinement draws views with probability "
+        "proportional to their last loss (the worst views get the most steps; False = round robin)",
     )
     # --- insertion ----------------------------------------------------------------------------
     downsample_ratio: int = doc_field(
@@ -125,6 +145,12 @@ class MappingConfig:
         gt=0,
         lt=1,
     )
+    densify_max_growth: float = doc_field(
+        0.0,
+        "one densification step adds at most this fraction of the map's size, the Gaussians with the "
+        "largest gradients first (0 = no limit but max_gaussians)",
+        ge=0,
+    )
     max_gaussians: int = doc_field(
         2_000_000, "densification stops when the map holds this many Gaussians", gt=0
     )
@@ -175,6 +201,12 @@ class MappingConfig:
 #: at ground-truth poses: held-out views 32.9 -> 33.9 dB, training views 40.3 -> 40.1 dB; through
 #: ``mgslam run``: depth L1 of the training views 0.53 -> 0.35 cm on icl_office_kt0 and
 #: 0.95 -> 0.41 cm on aicl_livingroom1_micro, for 0.7 and 0.2 dB of training-view PSNR).
+#:
+#: The schedule levers (``benchmarks/mapping_schedule.py --frames 60 --width 160 --parallel 7``, the
+#: room's first 60 frames at 160x120, load 20-32, each against main's schedule in the same run):
+#: depth and labels at mapping resolution: keyframe images 0.5x, PSNR +0.1 dB (on by default);
+#: ``plateau_window=8``: CPU 0.96x, PSNR +0.1 dB; ``refine_loss_weighted``: -0.7 dB (off);
+#: ``densify_max_growth=0.05``: CPU 0.26x, 0.06x Gaussians, but -4.4 dB on training views (off).
 MAPPING_PRESETS: dict[str, MappingConfig] = {
     "paper": replace(MappingConfig(), prune_opacity=0.6),
     "cpu": replace(MappingConfig(), resolution_scale=0.5, iters_per_keyframe=60, refine_iters=600,
