@@ -63,10 +63,18 @@ def require_folder(path: Path, what: str) -> Path:
     return path
 
 
+def _is_file(path: Path) -> bool:
+    """``path.is_file()``, and False where the OS refuses the name itself (too long, for one)."""
+    try:
+        return path.is_file()
+    except OSError:
+        return False
+
+
 def require_files(paths: Iterable[Path], listed_in: Path | str) -> None:
     """Raises one :class:`DatasetError` naming ``listed_in`` and the first missing files."""
     paths = list(paths)
-    missing = [p for p in paths if not p.is_file()]
+    missing = [p for p in paths if not _is_file(p)]
     if missing:
         shown = ", ".join(str(p) for p in missing[:_MISSING_SHOWN])
         more = f" and {len(missing) - _MISSING_SHOWN} more" if len(missing) > _MISSING_SHOWN else ""

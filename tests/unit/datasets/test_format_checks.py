@@ -53,6 +53,16 @@ def test_missing_listed_files_are_named(tmp_path):
         open_sequence(root)
 
 
+def test_a_listed_name_the_os_refuses_is_reported_as_missing(tmp_path):
+    root = write_common(tmp_path / "s", n=2)
+    too_long = "9" * 400 + ".png"  # over NAME_MAX: stat() raises ENAMETOOLONG
+    rows = (root / "rgb.txt").read_text().splitlines()
+    rows[-1] = rows[-1].split()[0] + f" rgb/{too_long}"
+    (root / "rgb.txt").write_text("\n".join(rows) + "\n")
+    with pytest.raises(DatasetError, match=r"rgb\.txt: 1 of 2 listed files are missing: .*9999\.png"):
+        open_sequence(root)
+
+
 def test_depth_of_another_size_is_caught_at_open_and_at_read(tmp_path):
     root = write_common(tmp_path / "s", n=3)
     write_depth_png(root / "depth" / "000002.png", np.ones((HEIGHT // 2, WIDTH // 2), np.float32), 5000.0)
