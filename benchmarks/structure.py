@@ -10,7 +10,7 @@ icl_office_kt0: a tracking-only run gives the 3D lines; the axes are compared wi
 frame (aligned with the room) after the trajectory alignment.
 
     .venv/bin/python benchmarks/structure.py [--run DIR --data DIR] [--no-icl]
-        [--seed S --frames N --size W H]   (another partial room, synthesised and run on first use)
+        [--preset P --seed S --frames N --size W H]   (another room, synthesised and run on first use)
 """
 
 from __future__ import annotations
@@ -30,7 +30,12 @@ from mgslam.cli import main as mgslam_main
 from mgslam.config.structure import StructureConfig
 from mgslam.datasets import open_sequence
 from mgslam.eval.run_evaluation import est_from_gt_alignment, evaluate_run_trajectory, read_run
-from mgslam.eval.structure_completion import axis_error_deg, evaluate_structure
+from mgslam.eval.structure_completion import (
+    axis_error_deg,
+    est_from_gt_pose_alignment,
+    evaluate_structure,
+    rotation_angle_deg,
+)
 from mgslam.io.line_landmarks import read_line_landmarks
 from mgslam.io.ply_gaussians import GaussianArrays
 from mgslam.io.run_dir import RunDirectory
@@ -84,9 +89,14 @@ def icl_axes() -> dict | None:
         np.zeros((0, 3), np.float32),
     )
     calib = calibrate(lines, empty, poses, StructureConfig())
-    R_true = est_from_gt_alignment(trajectory)[:3, :3]  # ICL's world axes are the room's
+    # ICL's world axes are the room's; the figure uses the structure evaluation's alignment (camera
+    # orientations), the ATE's (positions only) is kept beside it.
+    R_true = est_from_gt_pose_alignment(trajectory)[:3, :3]
+    R_ate = est_from_gt_alignment(trajectory)[:3, :3]
     return {
         "axis_error_deg": axis_error_deg(calib.R_world_from_manhattan, R_true),
+        "axis_error_ate_alignment_deg": axis_error_deg(calib.R_world_from_manhattan, R_ate),
+        "ate_alignment_angle_deg": rotation_angle_deg(R_true, R_ate),
         "n_lines": len(lines),
         "n_votes": calib.n_votes,
         "n_inliers": calib.n_inliers,
@@ -105,7 +115,10 @@ def main() -> None:
     )
     parser.add_argument("--out", type=Path, default=RESULTS, help="results JSON")
     parser.add_argument("--no-icl", action="store_true")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the synthesised partial room")
+    parser.add_argument(
+        "--preset", default="partial", help="synthetic preset completed (default partial; e.g. room)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the synthesised room")
     parser.add_argument(
         "--frames", type=int, default=0, help="frames synthesised (default: the preset's 300)"
     )
@@ -113,8 +126,8 @@ def main() -> None:
         "--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="image size"
     )
     args = parser.parse_args()
-    data = args.data or cached_synthetic("partial", args.frames, *args.size, seed=args.seed)
-    default_data = (args.seed, args.frames, tuple(args.size)) == (0, 0, (640, 480))
+    data = args.data or cached_synthetic(args.preset, args.frames, *args.size, seed=args.seed)
+    default_data = (args.preset, args.seed, args.frames, tuple(args.size)) == ("partial", 0, 0, (640, 480))
     run = args.run or ensure_run(data, CACHE / "runs" / ("partial" if default_data else data.name))
     sequence = open_sequence(data)
     load_before = os.getloadavg()
@@ -224,7 +237,8 @@ def main() -> None:
     command += (
         ""
         if default_data
-        else f" --seed {args.seed} --frames {args.frames} --size {args.size[0]} {args.size[1]}"
+        else f" --preset {args.preset} --seed {args.seed} --frames {args.frames}"
+        f" --size {args.size[0]} {args.size[1]}"
     )
     write_results(
         args.out,

@@ -1,7 +1,13 @@
 """Figures of structure completion against a synthetic scene's ground truth (``scene/mesh.ply``).
 
-All distances are measured in the run's world frame after the trajectory's SE(3) alignment
-(the ground-truth mesh and views are moved by ``est_world_from_gt_world``). Definitions:
+All distances are measured in the run's world frame after a rigid alignment of the trajectory
+(the ground-truth mesh and views are moved by ``est_world_from_gt_world``): its rotation is the
+mean rotation between the estimated and the true camera orientations, its translation moves the
+true camera centroid onto the estimated one (:func:`mgslam.geometry.pose_alignment`). The ATE's
+fit of the positions alone leaves the tilt loose when the camera stays at one height (on the
+``partial`` preset about 1 degree, which lifts one end of a 7 m ceiling 6 cm above the other);
+the camera orientations are what the map was built with and fix the tilt to the tracker's
+rotation error. ``ate_alignment_angle_deg`` is the rotation angle between the two fits. Definitions:
 
 - completion ratio of the floor / ceiling: share of ``N_SAMPLES`` area-uniform samples of the true
   floor (ceiling) faces within ``THRESHOLD_M`` of a Gaussian centre of opacity >= ``MIN_OPACITY``;
@@ -37,6 +43,8 @@ from mgslam.eval.run_evaluation import (
     gaussian_params_from_ply,
     read_run,
 )
+from mgslam.eval.trajectory import TrajectoryEvaluation
+from mgslam.geometry import invert, pose_alignment
 from mgslam.io.ply_gaussians import GaussianArrays, read_gaussian_ply
 from mgslam.io.run_dir import RunDirectory
 from mgslam.io.structure_file import read_structure
@@ -69,6 +77,7 @@ class StructureEvaluation:
     before: SurfaceFigures
     after: SurfaceFigures
     axis_error_deg: float
+    ate_alignment_angle_deg: float
     n_added: int
     n_added_outside_room: int
     topdown_psnr_before_db: float | None
@@ -112,6 +121,19 @@ def axis_error_deg(R_est: np.ndarray, R_true: np.ndarray) -> float:
     """Largest angle (deg) between a column of ``R_true`` and its nearest column of ``R_est`` (undirected)."""
     cosines = np.abs(np.asarray(R_true).T @ np.asarray(R_est)).max(axis=1)
     return float(np.rad2deg(np.arccos(np.clip(cosines.min(), -1.0, 1.0))))
+
+
+def est_from_gt_pose_alignment(evaluation: TrajectoryEvaluation) -> np.ndarray:
+    """4×4 ``est_world_from_gt_world`` from the associated poses' orientations and centroids
+    (:func:`mgslam.geometry.pose_alignment`)."""
+    poses = evaluation.associated
+    return invert(pose_alignment(poses.est_world_from_cam, poses.gt_world_from_cam).matrix())
+
+
+def rotation_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle (deg) of the rotation ``a bᵀ`` between two 3×3 rotations."""
+    cosine = (np.trace(np.asarray(a)[:3, :3] @ np.asarray(b)[:3, :3].T) - 1) / 2
+    return float(np.rad2deg(np.arccos(np.clip(cosine, -1.0, 1.0))))
 
 
 def _figures(
@@ -184,7 +206,7 @@ def evaluate_structure(run_dir: str | Path, sequence: Sequence) -> StructureEval
     trajectory, note = evaluate_run_trajectory(run, sequence)
     if trajectory is None:
         raise EvaluationError(note)
-    est_from_gt = est_from_gt_alignment(trajectory)
+    est_from_gt = est_from_gt_pose_alignment(trajectory)
     vertices, triangles, face_labels, _ = read_labelled_mesh_ply(mesh_path)
     manhattan = json.loads(manhattan_path.read_text(encoding="utf-8"))
     gt_samples, faces = sample_mesh(vertices, triangles, N_SAMPLES, np.random.default_rng(0))
@@ -213,6 +235,7 @@ def evaluate_structure(run_dir: str | Path, sequence: Sequence) -> StructureEval
         before=_figures(before_map, samples, labels, visited),
         after=_figures(after_map, samples, labels, visited),
         axis_error_deg=axis_error_deg(structure.R_world_from_manhattan, R_true),
+        ate_alignment_angle_deg=rotation_angle_deg(est_from_gt, est_from_gt_alignment(trajectory)),
         n_added=int(added.sum()),
         n_added_outside_room=int((~_in_rooms(added_manhattan, manhattan["rooms"], THRESHOLD_M)).sum()),
         topdown_psnr_before_db=psnr_before,

@@ -107,3 +107,35 @@ def umeyama_alignment(
         scale = float(np.dot(singular, sign) / variance_a)
     translation = mean_b - scale * rotation @ mean_a
     return Similarity(rotation=rotation, translation=translation, scale=scale)
+
+
+def pose_alignment(a_from_cam: np.ndarray, b_from_cam: np.ndarray) -> Similarity:
+    """Rigid ``b_from_a`` between corresponding camera poses, its rotation from their orientations.
+
+    The rotation is the chordal L2 mean of the per-pose rotations ``R_b,i R_a,iᵀ`` (the rotation
+    ``R`` that maximises ``Σ_i tr(R_b,iᵀ R R_a,i)``, i.e. minimises ``Σ_i ||R_b,i − R R_a,i||_F²``:
+    the nearest rotation to ``Σ_i R_b,i R_a,iᵀ``); the translation then moves the centroid of the
+    positions onto the other's. Unlike :func:`umeyama_alignment` of the positions alone, whose
+    rotation about the horizontal axes is weakly determined when the camera stays at one height
+    (a tilt of a planar path moves the positions only by the tilt times the path's extent), every
+    camera's orientation constrains all three rotation axes.
+
+    Args:
+        a_from_cam: N×4×4 poses in frame ``a`` (for evaluation: the estimate).
+        b_from_cam: N×4×4 corresponding poses in frame ``b`` (the ground truth); N >= 1.
+
+    Raises:
+        EvaluationError: shapes differ or are not N×4×4, no pose, or values not finite.
+    """
+    a = np.asarray(a_from_cam, dtype=np.float64)
+    b = np.asarray(b_from_cam, dtype=np.float64)
+    if a.ndim != 3 or a.shape[1:] != (4, 4) or a.shape != b.shape or len(a) == 0:
+        raise EvaluationError(
+            f"pose alignment needs two non-empty N×4×4 arrays of equal shape, got {a.shape} and {b.shape}"
+        )
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        raise EvaluationError("pose alignment got NaN or infinite poses")
+    U, _, Vt = np.linalg.svd(np.einsum("nij,nkj->ik", b[:, :3, :3], a[:, :3, :3]))
+    rotation = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt)) or 1.0]) @ Vt
+    translation = b[:, :3, 3].mean(axis=0) - rotation @ a[:, :3, 3].mean(axis=0)
+    return Similarity(rotation=rotation, translation=translation)

@@ -6,7 +6,16 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from mgslam.eval.structure_completion import THRESHOLD_M, _figures, axis_error_deg, sample_mesh
+from mgslam.eval.structure_completion import (
+    THRESHOLD_M,
+    _figures,
+    axis_error_deg,
+    est_from_gt_pose_alignment,
+    rotation_angle_deg,
+    sample_mesh,
+)
+from mgslam.eval.trajectory import evaluate_trajectory
+from mgslam.geometry import exp_se3
 from mgslam.io.ply_gaussians import GaussianArrays
 from mgslam.types import SEMANTIC_CLASSES
 
@@ -38,6 +47,25 @@ def test_axis_error_is_the_angle_to_the_nearest_axis_whatever_the_order_and_sign
     assert axis_error_deg(estimate, truth) == pytest.approx(0.0, abs=1e-6)
     tilted = Rotation.from_euler("x", 1.5, degrees=True).as_matrix() @ truth
     assert axis_error_deg(tilted, truth) == pytest.approx(1.5, abs=1e-6)
+
+
+def test_pose_alignment_of_a_trajectory_is_the_transform_between_its_poses():
+    # A level path (every camera at 1.6 m) whose estimate is the truth moved by a known tilted
+    # transform: the structure evaluation's alignment gives back exactly that transform.
+    rng = np.random.default_rng(1)
+    gt = np.stack([exp_se3(np.r_[rng.uniform(0, 1, 2), 1.6, 0, 0, rng.uniform(-3, 3)]) for _ in range(20)])
+    est_from_gt = exp_se3(np.array([0.4, -1.0, 0.2, 0.02, -0.01, 0.8]))
+    est = est_from_gt @ gt
+    timestamps = np.arange(20) * 0.1
+    found = est_from_gt_pose_alignment(evaluate_trajectory(timestamps, gt, timestamps, est))
+    np.testing.assert_allclose(found, est_from_gt, atol=1e-10)
+
+
+def test_rotation_angle_between_two_rotations():
+    a = Rotation.from_euler("z", 30, degrees=True).as_matrix()
+    b = Rotation.from_rotvec(np.deg2rad(2.5) * np.array([0.6, 0.8, 0])).as_matrix() @ a
+    assert rotation_angle_deg(a, b) == pytest.approx(2.5, abs=1e-9)
+    assert rotation_angle_deg(a, a) == pytest.approx(0.0, abs=1e-6)
 
 
 def test_completion_and_precision_of_half_a_floor():

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from mgslam.errors import EvaluationError
-from mgslam.geometry import Similarity, exp_se3, umeyama_alignment
+from mgslam.geometry import Similarity, exp_se3, pose_alignment, umeyama_alignment
 
 
 def _random_similarity(rng, scale=1.0):
@@ -88,3 +88,71 @@ def test_bad_input_raises(a, b, message):
 def test_scale_of_coincident_points_is_an_error():
     with pytest.raises(EvaluationError, match="coincide"):
         umeyama_alignment(np.ones((4, 3)), np.zeros((4, 3)), with_scale=True)
+
+
+def _rotation(axis, angle_rad: float) -> np.ndarray:
+    """Rotation by ``angle_rad`` about ``axis`` (any length)."""
+    axis = np.asarray(axis, float)
+    return exp_se3(np.r_[0.0, 0.0, 0.0, angle_rad * axis / np.linalg.norm(axis)])[:3, :3]
+
+
+def _poses(rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    poses = np.tile(np.eye(4), (len(positions), 1, 1))
+    poses[:, :3, :3], poses[:, :3, 3] = rotations, positions
+    return poses
+
+
+def test_pose_alignment_recovers_a_rigid_transform_exactly(rng):
+    true = _random_similarity(rng)
+    a = np.stack([exp_se3(rng.normal(size=6)) for _ in range(7)])
+    found = pose_alignment(a, true.transform_poses(a))
+    np.testing.assert_allclose(found.matrix(), true.matrix(), atol=1e-12)
+
+
+def test_pose_alignment_rotation_is_the_circular_mean_about_a_common_axis(rng):
+    # R_b,i = Rz(θ_i) R_a,i: Σ R_b,i R_a,iᵀ = Σ Rz(θ_i), whose nearest rotation is Rz(atan2(Σ sin, Σ cos)).
+    angles = np.array([0.10, 0.25, -0.05, 0.40])
+    a = np.stack([exp_se3(rng.normal(size=6)) for _ in angles])
+    b = a.copy()
+    b[:, :3, :3] = np.stack([_rotation([0, 0, 1], t) for t in angles]) @ a[:, :3, :3]
+    found = pose_alignment(a, b)
+    mean = np.arctan2(np.sin(angles).sum(), np.cos(angles).sum())
+    np.testing.assert_allclose(found.rotation, _rotation([0, 0, 1], mean), atol=1e-12)
+    np.testing.assert_allclose(found.translation, b[:, :3, 3].mean(0) - found.rotation @ a[:, :3, 3].mean(0))
+
+
+def test_pose_alignment_fixes_the_tilt_that_positions_of_a_level_path_leave_loose():
+    # Cameras at one height over a 0.6 m × 0.4 m patch, positions noisy by 1 cm, orientations by
+    # 0.05°: the positions' Umeyama fit tilts by ~σ/extent (about a degree), the orientations' mean
+    # by about 0.05° / sqrt(N).
+    rng = np.random.default_rng(3)
+    n = 60
+    positions = np.column_stack([rng.uniform(0, 0.6, n), rng.uniform(0, 0.4, n), np.full(n, 1.6)])
+    headings = rng.uniform(-3, 3, n)
+    gt = _poses(np.stack([_rotation([0, 0, 1], h) @ _rotation([1, 0, 0], -1.8) for h in headings]), positions)
+    tilt = _rotation([1, 0.3, 0], np.deg2rad(1.0))
+    true = Similarity(tilt @ _rotation([0, 0, 1], 0.7), np.array([1.0, -2, 0.5]))  # est_from_gt
+    est = true.transform_poses(gt)
+    est[:, :3, 3] += rng.normal(scale=0.01, size=(n, 3))
+    noise = np.stack([_rotation(rng.normal(size=3), np.deg2rad(0.05)) for _ in range(n)])
+    est[:, :3, :3] = noise @ est[:, :3, :3]
+
+    def tilt_deg(gt_from_est: Similarity) -> float:
+        up = gt_from_est.rotation @ true.rotation @ np.array([0.0, 0, 1])
+        return float(np.rad2deg(np.arccos(np.clip(up[2], -1, 1))))
+
+    assert tilt_deg(pose_alignment(est, gt)) < 0.05
+    assert tilt_deg(umeyama_alignment(est[:, :3, 3], gt[:, :3, 3])) > 0.3
+
+
+@pytest.mark.parametrize(
+    "a, b, message",
+    [
+        (np.zeros((0, 4, 4)), np.zeros((0, 4, 4)), "non-empty"),
+        (np.tile(np.eye(4), (2, 1, 1)), np.tile(np.eye(4), (3, 1, 1)), "equal shape"),
+        (np.full((2, 4, 4), np.nan), np.tile(np.eye(4), (2, 1, 1)), "NaN"),
+    ],
+)
+def test_pose_alignment_bad_input_raises(a, b, message):
+    with pytest.raises(EvaluationError, match=message):
+        pose_alignment(a, b)
