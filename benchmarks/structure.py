@@ -2,12 +2,14 @@
 
 Reuses (or makes, with ``mgslam run``) a run of the cached ``partial`` preset (640x480, 300 frames,
 depth noise), then completes copies of its run folder in this process: the default (patch
-colours, semantic labels), the same with the labels removed (geometry path), and the knn and
-PointNet++ colour models; each completed map is scored against the scene's ground truth
-(:mod:`mgslam.eval.structure_completion`). The stage time is reported without the colour model,
-and each colour model's time apart, as a ratio to the knn baseline run in the same process.
+colours, semantic labels), the same with the labels removed (geometry path), the knn and
+PointNet++ colour models, and the axes refined from the planes (``refine_axes``); each
+completed map is scored against the scene's ground truth (:mod:`mgslam.eval.structure_completion`).
+The stage time is reported without the colour model, and each colour model's time apart, as a
+ratio to the knn baseline run in the same process.
 icl_office_kt0: a tracking-only run gives the 3D lines; the axes are compared with its world
-frame (aligned with the room) after the trajectory alignment.
+frame (aligned with the room) after the trajectory alignment (the structure evaluation's, from the
+camera orientations; the ATE's position-only one beside it).
 
     .venv/bin/python benchmarks/structure.py [--run DIR --data DIR] [--no-icl]
         [--preset P --seed S --frames N --size W H]   (another room, synthesised and run on first use)
@@ -137,6 +139,7 @@ def main() -> None:
         "geometry path": (base, False),
         "knn": (dataclasses.replace(base, colour_method="knn"), True),
         "pointnet": (dataclasses.replace(base, colour_method="pointnet"), True),
+        "refine_axes": (dataclasses.replace(base, refine_axes=True), True),
     }
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:

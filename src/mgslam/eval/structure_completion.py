@@ -5,7 +5,8 @@ All distances are measured in the run's world frame after a rigid alignment of t
 mean rotation between the estimated and the true camera orientations, its translation moves the
 true camera centroid onto the estimated one (:func:`mgslam.geometry.pose_alignment`). The ATE's
 fit of the positions alone leaves the tilt loose when the camera stays at one height (on the
-``partial`` preset about 1 degree, which lifts one end of a 7 m ceiling 6 cm above the other);
+``partial`` runs 0.8 to 1.1 degree off the orientations' fit, which lifts one end of a 7 m room
+12 cm above the other and put the completed ceiling outside the room box);
 the camera orientations are what the map was built with and fix the tilt to the tracker's
 rotation error. ``ate_alignment_angle_deg`` is the rotation angle between the two fits. Definitions:
 
