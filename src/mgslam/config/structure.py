@@ -29,8 +29,8 @@ class StructureConfig:
     refine_axes: bool = doc_field(
         False,
         "refine the line-based axes by fitting the floor, ceiling and wall planes to their Gaussians' "
-        "positions (exact on a consistent map; off by default: on the synthetic partial runs the "
-        "maps' own planes are ~1 deg off the truth and it placed the ceiling worse)",
+        "positions (exact on a consistent map; off by default: on the synthetic partial room, seed 0, "
+        "it measured 0.074 deg against the lines' 0.057 deg, the same completion)",
     )
     refine_band_m: float = doc_field(
         0.15, "axis refinement: Gaussians this close to a plane found with the line-based axes fit it"
