@@ -8,7 +8,9 @@ fit of the positions alone leaves the tilt loose when the camera stays at one he
 ``partial`` runs 0.8 to 1.1 degree off the orientations' fit, which lifts one end of a 7 m room
 12 cm above the other and put the completed ceiling outside the room box);
 the camera orientations are what the map was built with and fix the tilt to the tracker's
-rotation error. ``ate_alignment_angle_deg`` is the rotation angle between the two fits. Definitions:
+rotation error. ``ate_alignment_angle_deg`` is the rotation angle between the two fits, and
+``observed_floor_tilt_deg`` checks the choice on the map alone: the tilt of the plane fitted to the
+input map's floor-labelled Gaussians, under this alignment and under the ATE's. Definitions:
 
 - completion ratio of the floor / ceiling: share of ``N_SAMPLES`` area-uniform samples of the true
   floor (ceiling) faces within ``THRESHOLD_M`` of a Gaussian centre of opacity >= ``MIN_OPACITY``;
@@ -49,6 +51,7 @@ from mgslam.geometry import invert, pose_alignment
 from mgslam.io.ply_gaussians import GaussianArrays, read_gaussian_ply
 from mgslam.io.run_dir import RunDirectory
 from mgslam.io.structure_file import read_structure
+from mgslam.mapping.semantics import decode_semantics
 from mgslam.render import render
 from mgslam.types import SEMANTIC_CLASSES
 
@@ -79,6 +82,8 @@ class StructureEvaluation:
     after: SurfaceFigures
     axis_error_deg: float
     ate_alignment_angle_deg: float
+    observed_floor_tilt_deg: float | None
+    observed_floor_tilt_ate_alignment_deg: float | None
     n_added: int
     n_added_outside_room: int
     topdown_psnr_before_db: float | None
@@ -135,6 +140,25 @@ def rotation_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
     """Angle (deg) of the rotation ``a bᵀ`` between two 3×3 rotations."""
     cosine = (np.trace(np.asarray(a)[:3, :3] @ np.asarray(b)[:3, :3].T) - 1) / 2
     return float(np.rad2deg(np.arccos(np.clip(cosine, -1.0, 1.0))))
+
+
+def plane_tilt_deg(points: np.ndarray, up: np.ndarray) -> float:
+    """Angle (deg) between the normal of the least-squares plane through N×3 ``points`` and ``up``."""
+    centred = np.asarray(points, np.float64) - np.mean(points, axis=0)
+    normal = np.linalg.svd(centred, full_matrices=False)[2][-1]
+    cosine = abs(float(normal @ up)) / float(np.linalg.norm(up))
+    return float(np.rad2deg(np.arccos(np.clip(cosine, 0.0, 1.0))))
+
+
+def _observed_floor_tilt_deg(gaussians: GaussianArrays, est_from_gt: np.ndarray, up_in_gt: np.ndarray):
+    """Tilt of the map's floor-labelled Gaussians against the true up axis moved by ``est_from_gt``;
+    None without semantic channels or with fewer than 3 floor Gaussians."""
+    if gaussians.semantics is None:
+        return None
+    floor = decode_semantics(gaussians.semantics) == SEMANTIC_CLASSES["floor"]
+    if floor.sum() < 3:
+        return None
+    return plane_tilt_deg(gaussians.means[floor], est_from_gt[:3, :3] @ up_in_gt)
 
 
 def _figures(
@@ -232,11 +256,15 @@ def evaluate_structure(run_dir: str | Path, sequence: Sequence) -> StructureEval
         before, after = _topdown_psnr(run_dir, views, est_from_gt, run.background)
         n_views = len(before)
         psnr_before, psnr_after = float(np.mean(before)), float(np.mean(after))
+    up_in_gt = world_from_manhattan[:, 2]
+    ate_from_gt = est_from_gt_alignment(trajectory)
     return StructureEvaluation(
         before=_figures(before_map, samples, labels, visited),
         after=_figures(after_map, samples, labels, visited),
         axis_error_deg=axis_error_deg(structure.R_world_from_manhattan, R_true),
-        ate_alignment_angle_deg=rotation_angle_deg(est_from_gt, est_from_gt_alignment(trajectory)),
+        ate_alignment_angle_deg=rotation_angle_deg(est_from_gt, ate_from_gt),
+        observed_floor_tilt_deg=_observed_floor_tilt_deg(before_map, est_from_gt, up_in_gt),
+        observed_floor_tilt_ate_alignment_deg=_observed_floor_tilt_deg(before_map, ate_from_gt, up_in_gt),
         n_added=int(added.sum()),
         n_added_outside_room=int((~_in_rooms(added_manhattan, manhattan["rooms"], THRESHOLD_M)).sum()),
         topdown_psnr_before_db=psnr_before,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -9,6 +11,7 @@ from scipy.spatial.transform import Rotation
 from mgslam.eval.structure_completion import (
     THRESHOLD_M,
     _figures,
+    _observed_floor_tilt_deg,
     axis_error_deg,
     est_from_gt_pose_alignment,
     rotation_angle_deg,
@@ -17,6 +20,7 @@ from mgslam.eval.structure_completion import (
 from mgslam.eval.trajectory import evaluate_trajectory
 from mgslam.geometry import exp_se3
 from mgslam.io.ply_gaussians import GaussianArrays
+from mgslam.mapping.semantics import SEMANTIC_CODES
 from mgslam.types import SEMANTIC_CLASSES
 
 
@@ -66,6 +70,27 @@ def test_rotation_angle_between_two_rotations():
     b = Rotation.from_rotvec(np.deg2rad(2.5) * np.array([0.6, 0.8, 0])).as_matrix() @ a
     assert rotation_angle_deg(a, b) == pytest.approx(2.5, abs=1e-9)
     assert rotation_angle_deg(a, a) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_observed_floor_tilt_is_the_angle_of_the_labelled_floor_to_the_true_up_axis():
+    # A 4 m × 3 m floor tilted by 1.2° about x, and a vertical wall (labelled wall, ignored); the
+    # estimate's world is the truth turned 30° about y, so the true up axis must be moved with it.
+    rng = np.random.default_rng(2)
+    xy = rng.uniform([0, 0], [4, 3], size=(500, 2))
+    floor = np.column_stack([xy, xy[:, 1] * np.tan(np.deg2rad(1.2)) + rng.normal(0, 1e-4, 500)])
+    wall = np.column_stack([np.zeros(200), rng.uniform(0, 3, (200, 2))])
+    gaussians = _gaussians(np.vstack([floor, wall]))
+    codes = np.array([SEMANTIC_CODES["floor"]] * 500 + [SEMANTIC_CODES["wall"]] * 200, np.float32)
+    est_from_gt = np.eye(4)
+    est_from_gt[:3, :3] = Rotation.from_euler("y", 30, degrees=True).as_matrix()
+    means_in_est = floor @ est_from_gt[:3, :3].T
+    gaussians = dataclasses.replace(
+        gaussians, means=np.vstack([means_in_est, wall]).astype(np.float32), semantics=codes
+    )
+    tilt = _observed_floor_tilt_deg(gaussians, est_from_gt, np.array([0.0, 0, 1]))
+    assert tilt == pytest.approx(1.2, abs=0.01)
+    unlabelled = dataclasses.replace(gaussians, semantics=None)
+    assert _observed_floor_tilt_deg(unlabelled, est_from_gt, np.array([0.0, 0, 1])) is None
 
 
 def test_completion_and_precision_of_half_a_floor():
