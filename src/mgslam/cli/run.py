@@ -29,6 +29,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_run_arguments(parser)
     parser.add_argument(
+        "--reuse-map", type=Path, metavar="RUN_DIR",
+        help="localise in the tracking map of a finished run (same camera), then extend it",
+    )
+    parser.add_argument(
+        "--localize-only", action="store_true",
+        help="with --reuse-map: track against the saved map only (no new keyframes, no Gaussian map)",
+    )
+    parser.add_argument(
         "--viewer", action="store_true",
         help="show the map, the current frame and the trajectory live in the web viewer (URL printed)",
     )
@@ -119,7 +127,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.resume and args.overwrite:
         raise ConfigError("--resume and --overwrite contradict each other; choose one")
+    _check_reuse_arguments(args)
     config = resolve_config(args)
+    if args.localize_only:
+        config = dataclasses.replace(config, mapping_enabled=False)
     live = _live_viewer_config(args)
     sequence = open_sequence(
         args.data, depth_scale=config.dataset.depth_scale, undistort=config.dataset.undistort,
@@ -127,14 +138,18 @@ def run(args: argparse.Namespace) -> int:
     )
     if topics_line(sequence):
         print(topics_line(sequence))
-    run_dir = RunDirectory(check_output_folder(args.out or Path("runs") / sequence.name))
+    out = check_output_folder(args.out or Path("runs") / sequence.name)
+    saved = _saved_map(args, sequence, out)
+    run_dir = RunDirectory(out)
     with RunLock(run_dir.lock):
         prepare_run_folder(run_dir, resume=args.resume, overwrite=args.overwrite)
         with _RunLog(run_dir), _explain_write_failures(run_dir, config, args):
             try:
-                return _run_locked(args, config, sequence, run_dir, live)
+                return _run_locked(args, config, sequence, run_dir, live, saved)
             except KeyboardInterrupt:
-                if config.mode == "realtime":
+                if saved is not None:
+                    hint = "a run that reuses a map cannot be resumed; start it again with --overwrite"
+                elif config.mode == "realtime":
                     hint = "a realtime run cannot be resumed; start it again with --overwrite"
                 else:
                     hint = f"continue the run with: {resume_command(args, run_dir)}"
@@ -143,12 +158,42 @@ def run(args: argparse.Namespace) -> int:
                 raise
 
 
-def _run_locked(args: argparse.Namespace, config: SlamConfig, sequence, run_dir, live=None) -> int:
+def _check_reuse_arguments(args: argparse.Namespace) -> None:
+    """``--localize-only`` needs ``--reuse-map``; a run that reuses a map is not resumed."""
+    reuse = getattr(args, "reuse_map", None)
+    if getattr(args, "localize_only", False) and reuse is None:
+        raise ConfigError("--localize-only needs --reuse-map RUN_DIR (the run whose map to track against)")
+    if reuse is not None and args.resume:
+        raise ConfigError(
+            "--reuse-map cannot be combined with --resume; start the run again with --overwrite"
+        )
+
+
+def _saved_map(args: argparse.Namespace, sequence, out: Path):
+    """The tracking map of ``--reuse-map`` checked against the sequence's camera, or None."""
+    reuse = getattr(args, "reuse_map", None)
+    if reuse is None:
+        return None
+    from mgslam.tracking.map_file import load_tracking_map
+
+    if reuse.resolve() == out.resolve():
+        raise ConfigError(f"{out}: --reuse-map and --out name the same folder; write the new run elsewhere")
+    saved = load_tracking_map(reuse, sequence.camera)
+    print(f"reusing the map of {reuse}: {saved.n_keyframes} keyframes")
+    return saved
+
+
+def _run_locked(
+    args: argparse.Namespace, config: SlamConfig, sequence, run_dir, live=None, saved=None
+) -> int:
     from mgslam.pipeline.system import SlamSystem
 
     logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))
     with _live_viewer(live, sequence) as observers:
-        system = SlamSystem(sequence, config, run_dir, observers=observers)
+        system = SlamSystem(
+            sequence, config, run_dir, observers=observers, reuse=saved,
+            localize_only=getattr(args, "localize_only", False),
+        )  # fmt: skip
         evaluate = None if args.no_eval else (lambda: evaluate_and_report(run_dir.root, sequence, config))
         summary = system.run(resume=args.resume, show_progress=not args.no_progress, evaluate=evaluate)
         if not system.stages_run:

@@ -3,7 +3,8 @@
 Files: ``config.yaml``, ``trajectory.txt`` (TUM, every frame), ``tracking_states.txt``,
 ``keyframes.txt`` (TUM, every mapped frame), ``map.ply``, ``metrics.json``, ``report.html``,
 ``viewer.png`` (``mgslam view --screenshot``), ``log.txt``, ``checkpoint/checkpoint.npz``
-(:mod:`mgslam.io.checkpoint_file`) and, while a process
+(:mod:`mgslam.io.checkpoint_file`), ``checkpoint/tracking_map.npz`` (the sparse map that
+``mgslam run --reuse-map`` loads) and, while a process
 owns the folder, ``run.lock`` (:mod:`mgslam.io.run_lock`). A stage that writes a new file adds its
 name to :data:`RUN_FILE_NAMES`, so that ``--overwrite`` removes it and the folder check knows it.
 
@@ -97,6 +98,8 @@ class RunDirectory:
     lock = property(lambda self: self.root / "run.lock")
     checkpoint_dir = property(lambda self: self.root / "checkpoint")
     checkpoint_file = property(lambda self: self.checkpoint_dir / "checkpoint.npz")
+    #: The tracking map another run can reuse (:mod:`mgslam.tracking.map_file`).
+    tracking_map = property(lambda self: self.checkpoint_dir / "tracking_map.npz")
 
     # ------------------------------------------------------------------------- folder state
     def entries(self) -> list[str]:

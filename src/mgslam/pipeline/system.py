@@ -36,6 +36,7 @@ from mgslam.pipeline.stages import Stage, stages_to_run
 from mgslam.pipeline.structure_stage import complete_run_or_warn
 from mgslam.tracking import STATE_LOST, Tracker, TrackResult
 from mgslam.tracking.line_export import line_landmarks
+from mgslam.tracking.map_file import SavedMap, save_tracking_map
 from mgslam.types import Frame
 from mgslam.utils.atomic import atomic_write_text
 from mgslam.utils.memory import peak_resident_bytes, resident_bytes
@@ -90,6 +91,10 @@ class SlamSystem:
         config: the resolved configuration (saved as ``config.yaml``).
         run_dir: the output folder.
         observers: told of every tracked frame and mapped keyframe (:mod:`mgslam.pipeline.events`).
+        reuse: a saved run's tracking map to localise in and extend (``mgslam run --reuse-map``).
+        localize_only: track against ``reuse`` without adding keyframes (``--localize-only``).
+
+    The tracking map is saved to ``checkpoint/tracking_map.npz`` once every frame is tracked.
     """
 
     def __init__(
@@ -98,6 +103,9 @@ class SlamSystem:
         config: SlamConfig,
         run_dir: RunDirectory,
         observers: tuple[RunObserver, ...] = (),
+        *,
+        reuse: SavedMap | None = None,
+        localize_only: bool = False,
     ) -> None:
         self.sequence = sequence
         self.observers = tuple(observers)
@@ -106,7 +114,9 @@ class SlamSystem:
         self.checkpoint = Checkpoint(run_dir.checkpoint_dir, config)
         self.frame_indices = self._frame_indices()
         tracking_config = dataclasses.replace(config.tracking, offline=config.mode == "offline")
-        self.tracker = Tracker(sequence.camera, tracking_config, config.loop)
+        self.tracker = Tracker(sequence.camera, tracking_config, config.loop, localize_only=localize_only)
+        if reuse is not None:
+            self.tracker.reuse_map(reuse)
         self.mapper = (
             Mapper(sequence.camera, config.mapping, seed=config.seed) if config.mapping_enabled else None
         )
@@ -241,6 +251,7 @@ class SlamSystem:
                 self._step(index, self._worker, progress)
                 self._realtime.frame_done(self._worker.backlog if self._worker is not None else 0)
             self.tracker.wait_for_mapping()
+            save_tracking_map(self.run_dir.tracking_map, self.tracker.map, self.sequence.camera)
             self._send_pose_updates(self._worker)
             if self._worker is not None:
                 self._send_closing_frames(self._worker)

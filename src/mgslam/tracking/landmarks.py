@@ -90,6 +90,21 @@ class LandmarkTable:
         self._n += k
         return ids
 
+    def restore(self, arrays: dict[str, np.ndarray], observations: np.ndarray) -> None:
+        """Replaces the (empty) table's rows with saved ones: ``arrays`` holds C rows of each
+        per-landmark array named in the class docstring but ``n_obs``; ``observations`` is K×3
+        int ``(landmark, keyframe, feature index)``."""
+        n = len(arrays["geometry"])
+        self._n = 0
+        self._grow(n)
+        for name, values in arrays.items():
+            getattr(self, name)[:n] = values
+        self.n_obs[:n] = 0
+        self.observations = [{} for _ in range(n)]
+        self._n = n
+        for lm, kf, index in np.asarray(observations, np.int64).reshape(-1, 3):
+            self.link(int(lm), int(kf), int(index))
+
     def link(self, lm_id: int, kf_id: int, feature_index: int) -> None:
         """Records that keyframe ``kf_id`` observes the landmark with feature ``feature_index``."""
         obs = self.observations[lm_id]

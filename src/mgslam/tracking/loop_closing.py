@@ -108,9 +108,7 @@ class LoopCloser:
     def process(self, kf: Keyframe) -> dict[int, np.ndarray]:
         """One keyframe after its local mapping; returns ``{kf_id: world_from_cam}`` of every keyframe
         a loop correction moved (empty when no loop was closed)."""
-        with self.map.lock:
-            older = {k: n for k, n in kf.covisible.items() if k < kf.id}
-            self._parent[kf.id] = min(older, key=lambda k: (-older[k], k)) if older else None
+        self.record_parent(kf)
         if not self.config.enabled or kf.bad:
             return {}
         with self.timer.stage("detect"):
@@ -126,6 +124,12 @@ class LoopCloser:
                 with self.timer.stage("correct"):
                     return self._correct(kf, verified)
         return {}
+
+    def record_parent(self, kf: Keyframe) -> None:
+        """Records ``kf``'s spanning-tree parent: the older keyframe it shares most landmarks with."""
+        with self.map.lock:
+            older = {k: n for k, n in kf.covisible.items() if k < kf.id}
+            self._parent[kf.id] = min(older, key=lambda k: (-older[k], k)) if older else None
 
     def pop_corrections(self) -> dict[int, np.ndarray]:
         """``{kf_id: world_new_from_world_old}`` (4×4) of the keyframes moved since the last call."""

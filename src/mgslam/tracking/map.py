@@ -90,6 +90,11 @@ class Map:
             self._next_kf_id += 1
             return kf_id
 
+    def reserve_keyframe_ids(self, next_id: int) -> None:
+        """New keyframes get ids from ``next_id`` on (after a saved map was loaded)."""
+        with self.lock:
+            self._next_kf_id = max(self._next_kf_id, int(next_id))
+
     def add_keyframe(self, kf: Keyframe) -> None:
         with self.lock:
             self.keyframes[kf.id] = kf

@@ -37,6 +37,7 @@ from mgslam.tracking.landmark_creation import create_landmarks
 from mgslam.tracking.local_mapping import LocalMapper
 from mgslam.tracking.loop_closing import LoopCloser
 from mgslam.tracking.map import LINE, POINT, Keyframe, Map
+from mgslam.tracking.map_file import MapReuseError, SavedMap, restore_tracking_map
 from mgslam.tracking.motion_model import MAX_MOTION_GAP, MotionModel
 from mgslam.tracking.observations import (
     FrameObservations,
@@ -136,14 +137,24 @@ class Tracker:
     ``loop.enabled`` the loop closer runs after each keyframe's local mapping and its corrections
     reach :meth:`pop_pose_updates` too.
 
+    A saved map (:mod:`mgslam.tracking.map_file`) given to :meth:`reuse_map` before the first frame
+    replaces the initialisation: the first frames are relocalised in it, then tracking goes on in
+    its world frame and adds keyframes to it, or none with ``localize_only``.
+
     Args:
         camera: pinhole intrinsics of the (undistorted) frames.
         config: tracking configuration (``config.offline`` runs local mapping synchronously).
         loop: place recognition and loop-closure settings (default :class:`LoopConfig`).
+        localize_only: never make a keyframe (track against a reused map without changing it).
     """
 
     def __init__(
-        self, camera: Camera, config: TrackingConfig | None = None, loop: LoopConfig | None = None
+        self,
+        camera: Camera,
+        config: TrackingConfig | None = None,
+        loop: LoopConfig | None = None,
+        *,
+        localize_only: bool = False,
     ) -> None:
         if camera.distortion is not None:
             raise ConfigError(
@@ -176,12 +187,30 @@ class Tracker:
         self._relocaliser = Relocaliser(self.map, camera, self.config, self._places)
         self._history = TrajectoryHistory()
         self._closed = False
+        self._localize_only = localize_only
+        self._reused = False
 
     # ---- public API ----
 
     @property
     def initialised(self) -> bool:
         return self._ref_kf is not None
+
+    def reuse_map(self, saved: SavedMap) -> int:
+        """Loads a saved tracking map before the first frame (see the class docstring); returns
+        its number of keyframes.
+
+        Raises:
+            MapReuseError: a frame was tracked already.
+        """
+        if self._history or self.map.keyframes:
+            raise MapReuseError(f"{saved.path}: a saved map is loaded before the first frame only")
+        for kf in restore_tracking_map(self.map, saved, self.camera, self.config):
+            self._places.add(kf)
+            self.loop_closer.record_parent(kf)
+        self._reused = True
+        logger.info("reusing the map of %s: %d keyframes", saved.path, saved.n_keyframes)
+        return saved.n_keyframes
 
     def keyframes(self) -> list[KeyframeInfo]:
         """Live keyframes with their current (bundle-adjusted) poses, by id."""
@@ -265,7 +294,7 @@ class Tracker:
             frame.depth,
         )
 
-        if not self.initialised:
+        if not self.initialised and not self._reused:
             if not self._initialise(cur):
                 return self._lost(frame, timings, t0)
             kf = self._ref_kf
@@ -315,7 +344,7 @@ class Tracker:
             self._motion.update(self._last.index, self._last.cam_from_world, cur.index, cur.cam_from_world)
         kf = None
         with self.timer.stage("keyframe"):
-            if self._need_keyframe(cur, n_p + n_l):
+            if not self._localize_only and self._need_keyframe(cur, n_p + n_l):
                 kf = self._insert_keyframe(cur)
         timings["keyframe"] = self.timer.last_ms("keyframe")
         if kf is not None and self.config.offline:
