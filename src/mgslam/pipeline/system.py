@@ -419,7 +419,7 @@ class SlamSystem:
         stamps, poses, states = self._trajectory()
         self.run_dir.write_trajectory(stamps, poses, states)
         self.run_dir.write_line_landmarks(line_landmarks(self.tracker.map))
-        keyframes = self.tracker.keyframes()
+        keyframes = self.tracker.keyframes(reused=False)  # this run's frames (--reuse-map)
         mapped = [(kf.timestamp, kf.world_from_cam) for kf in keyframes]
         if self.mapping_frames is not None:
             mapped += [(f.timestamp, f.world_from_cam) for f in self.mapping_frames.frames]

@@ -189,6 +189,7 @@ class Tracker:
         self._closed = False
         self._localize_only = localize_only
         self._reused = False
+        self._reused_ids: set[int] = set()
 
     # ---- public API ----
 
@@ -208,15 +209,19 @@ class Tracker:
         for kf in restore_tracking_map(self.map, saved, self.camera, self.config):
             self._places.add(kf)
             self.loop_closer.record_parent(kf)
+            self._reused_ids.add(kf.id)
         self._reused = True
         logger.info("reusing the map of %s: %d keyframes", saved.path, saved.n_keyframes)
         return saved.n_keyframes
 
-    def keyframes(self) -> list[KeyframeInfo]:
-        """Live keyframes with their current (bundle-adjusted) poses, by id."""
+    def keyframes(self, *, reused: bool = True) -> list[KeyframeInfo]:
+        """Live keyframes with their current (bundle-adjusted) poses, by id; without ``reused``
+        only those made from this tracker's frames (not those of a map given to :meth:`reuse_map`,
+        whose timestamps and frame indices are the saved run's)."""
         return [
             KeyframeInfo(kf.id, kf.timestamp, kf.frame_index, kf.world_from_cam)
             for kf in sorted(self.map.live_keyframes(), key=lambda k: k.id)
+            if reused or kf.id not in self._reused_ids
         ]
 
     def map_points(self) -> np.ndarray:

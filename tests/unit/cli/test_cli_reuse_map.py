@@ -43,8 +43,8 @@ def test_localize_only_tracks_every_frame_in_the_saved_map(first_run, tmp_path, 
     assert len(after) == 40
     # The second run's poses are in the first run's world: the frames both tracked agree.
     assert np.abs(after[5:30, :3, 3] - before[5:30, :3, 3]).max() < 0.02
-    keyframes = np.loadtxt(first / "keyframes.txt", ndmin=2)
-    assert len(np.loadtxt(out / "keyframes.txt", ndmin=2)) == len(keyframes)  # none added
+    assert len(np.loadtxt(first / "keyframes.txt", ndmin=2)) >= 3
+    assert not (out / "keyframes.txt").exists()  # no keyframe made (the saved ones are not listed)
 
 
 def test_bad_reuse_requests_are_refused(first_run, tmp_path, capsys):
