@@ -12,7 +12,8 @@ from mgslam.io.trajectory import read_tum_trajectory
 
 
 def _synth(root, width: int, height: int):
-    synthesize(SynthConfig(preset="room", seed=2, frames=40, width=width, height=height, heldout_views=0), root)
+    config = SynthConfig(preset="room", seed=2, frames=40, width=width, height=height, heldout_views=0)
+    synthesize(config, root)
     return root
 
 
@@ -21,8 +22,8 @@ def first_run(tmp_path_factory):
     """A synthetic room (40 frames, 320×240) and the folder of a run on its first 30 frames."""
     data = _synth(tmp_path_factory.mktemp("synth") / "room", 320, 240)
     out = tmp_path_factory.mktemp("runs") / "first"
-    args = ["run", str(data), "--no-map", "--no-eval", "--no-progress", "--max-frames", "30", "--out", str(out)]
-    assert main(args) == 0
+    args = ["run", str(data), "--no-map", "--no-eval", "--no-progress", "--max-frames", "30"]
+    assert main([*args, "--out", str(out)]) == 0
     assert (out / "checkpoint" / "tracking_map.npz").is_file()
     return data, out
 

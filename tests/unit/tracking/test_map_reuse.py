@@ -67,8 +67,12 @@ def test_the_saved_map_reads_back_unchanged(synthetic_room, saved_run):
     assert restored.new_keyframe_id() == max(live) + 1
 
 
-def test_a_map_of_another_camera_is_refused(synthetic_room, saved_run):
+def test_a_map_of_another_camera_or_a_corrupt_one_is_refused(synthetic_room, saved_run, tmp_path):
     root, _ = saved_run
+    (tmp_path / "checkpoint").mkdir()
+    (tmp_path / "checkpoint" / "tracking_map.npz").write_bytes(b"not a map")
+    with pytest.raises(MapReuseError, match="unreadable or truncated"):
+        load_tracking_map(tmp_path, synthetic_room.camera)
     other = dataclasses.replace(synthetic_room.camera, fx=synthetic_room.camera.fx * 1.01)
     with pytest.raises(MapReuseError, match="another camera"):
         load_tracking_map(root, other)
