@@ -48,7 +48,8 @@ def test_a_failed_write_says_what_was_kept_and_what_is_missing(small_room, tmp_p
     assert main(["run", str(small_room), "--no-map", "--no-eval", "--out", str(out), "--no-progress"]) == 2
     assert _error_line(capsys) == (
         f"mgslam run: error: {out / 'keyframes.txt'}: cannot write (no space left on the device); kept in "
-        f"{out}: config.yaml, checkpoint.npz, trajectory.txt, tracking_states.txt; not written: "
+        f"{out}: config.yaml, checkpoint.npz, tracking_map.npz, trajectory.txt, tracking_states.txt; "
+        "not written: "
         "keyframes.txt, metrics.json; "
         "make room, then continue with --resume"
     )
@@ -85,6 +86,7 @@ def test_a_really_full_disk(small_room, full_disk, capsys):
     failed = os.path.basename(match.group(1))
     # the checkpoint is rewritten after each stage: its previous (complete) version is kept
     assert (failed in missing or failed == "checkpoint.npz") and "report.html" in missing
-    kept_paths = [out / "checkpoint" / name if name == "checkpoint.npz" else out / name for name in kept]
+    in_checkpoint = ("checkpoint.npz", "tracking_map.npz")
+    kept_paths = [out / "checkpoint" / name if name in in_checkpoint else out / name for name in kept]
     assert all(path.is_file() for path in kept_paths if path.name != "nothing")
     _check_complete(out)

@@ -297,7 +297,8 @@ def _explain_write_failures(run_dir, config: SlamConfig, args: argparse.Namespac
     try:
         yield
     except OSError as exc:
-        outputs = [run_dir.config, run_dir.checkpoint_file, run_dir.trajectory, run_dir.tracking_states]
+        outputs = [run_dir.config, run_dir.checkpoint_file, run_dir.tracking_map, run_dir.trajectory]
+        outputs += [run_dir.tracking_states]
         outputs += [run_dir.keyframes, run_dir.metrics]
         outputs += [run_dir.map_ply] if config.mapping_enabled else []
         outputs += [] if args.no_eval else [run_dir.report]
