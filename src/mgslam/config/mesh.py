@@ -68,8 +68,21 @@ class MeshConfig:
         0.05, "without floor labels, a pixel is floor when its surface lies this close to the floor plane"
     )
     # --- extraction ---------------------------------------------------------------------------------
+    floor_planarise: bool = doc_field(
+        True,
+        "the floor's surface points (before Poisson) and mesh vertices (after) are moved onto one plane "
+        "of normal up (the Manhattan prior; needs a floor reference)",
+    )
+    floor_planarise_band_m: float = doc_field(
+        0.03, "a surface point is floor when it lies this close to the floor plane ..."
+    )
+    floor_planarise_tilt_deg: float = doc_field(
+        45.0,
+        "... and its normal this close to the up axis (on the room's map a third of the floor Gaussians "
+        "were tilted by more than 20 degrees)",
+    )
     surface_points: int = doc_field(300_000, "points sampled on the flat Gaussians' level set for Poisson")
-    poisson_depth: int = doc_field(9, "octree depth of screened Poisson reconstruction")
+    poisson_depth: int = doc_field(8, "octree depth of screened Poisson reconstruction")
     poisson_samples_per_node: float = doc_field(
         1.5, "Poisson: minimum samples per octree node (larger averages more noisy points per cell)"
     )
@@ -115,6 +128,8 @@ class MeshConfig:
             need(getattr(self, name) >= 0, name, "must be >= 0")
         need(self.sdf_samples >= 1, "sdf_samples", "must be >= 1")
         need(self.floor_band_m > 0, "floor_band_m", "must be > 0")
+        need(self.floor_planarise_band_m > 0, "floor_planarise_band_m", "must be > 0")
+        need(0 < self.floor_planarise_tilt_deg < 90, "floor_planarise_tilt_deg", "must be in (0, 90)")
         need(self.surface_points >= 1000, "surface_points", "must be >= 1000")
         need(5 <= self.poisson_depth <= 12, "poisson_depth", "must be in [5, 12]")
         need(self.poisson_samples_per_node >= 1, "poisson_samples_per_node", "must be >= 1")

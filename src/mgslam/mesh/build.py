@@ -20,9 +20,16 @@ import torch
 from mgslam.config.mesh import MeshConfig
 from mgslam.errors import DatasetError
 from mgslam.io.ply_mesh import TriangleMeshArrays, write_mesh_ply
-from mgslam.mesh.extract import inside_boundary, level_set_points, mesh_to_arrays, poisson_surface, trim_mesh
+from mgslam.mesh.extract import (
+    inside_boundary,
+    level_set_points,
+    mesh_to_arrays,
+    planarise_mesh_floor,
+    poisson_surface,
+    trim_mesh,
+)
 from mgslam.mesh.flat import FlatGaussians
-from mgslam.mesh.floor import FloorReference, find_floor
+from mgslam.mesh.floor import FloorReference, find_floor, planarise_floor
 from mgslam.mesh.inputs import MeshInputs, read_mesh_inputs
 from mgslam.mesh.refine import RefineStats, refine_flat_gaussians
 from mgslam.mesh.tsdf import tsdf_mesh
@@ -50,6 +57,7 @@ class MeshResult:
     mesh: TriangleMeshArrays
     timings_s: dict[str, float] = field(default_factory=dict)
     refine: RefineStats | None = None
+    cpu_s: dict[str, float] = field(default_factory=dict)
     floor_source: str | None = None
     path: Path | None = None
 
@@ -59,10 +67,26 @@ class MeshResult:
             "n_vertices": self.mesh.n_vertices,
             "n_triangles": self.mesh.n_triangles,
             "timings_s": self.timings_s,
+            "cpu_s": self.cpu_s,
             "refine": None if self.refine is None else self.refine.to_dict(),
             "floor_source": self.floor_source,
             "path": None if self.path is None else self.path.name,
         }
+
+
+class Stopwatch:
+    """Wall and CPU seconds (``time.process_time``: every thread of the process) of named laps."""
+
+    def __init__(self) -> None:
+        self.wall_s: dict[str, float] = {}
+        self.cpu_s: dict[str, float] = {}
+        self._wall, self._cpu = time.perf_counter(), time.process_time()
+
+    def lap(self, name: str) -> None:
+        """Books the time since the previous lap (or the start) under ``name``."""
+        wall, cpu = time.perf_counter(), time.process_time()
+        self.wall_s[name], self.cpu_s[name] = wall - self._wall, cpu - self._cpu
+        self._wall, self._cpu = wall, cpu
 
 
 def sugar_mesh(
@@ -73,16 +97,14 @@ def sugar_mesh(
     seed: int = 0,
 ) -> MeshResult:
     """Flat Gaussians, regularised refinement, level-set points, Poisson (paper §III-D)."""
-    timings: dict[str, float] = {}
-    start = time.perf_counter()
+    clock = Stopwatch()
     flat = FlatGaussians(inputs.gaussians, config.prune_opacity, config.opaque_opacity, config.flat_scale_m)
     if len(flat) == 0:
         raise DatasetError(
             f"{inputs.map_path}: no Gaussian is opaque enough to mesh (opacity >= {config.prune_opacity})"
         )
     stats = refine_flat_gaussians(flat, views, inputs.camera, floor, config, seed=seed)
-    timings["refine"] = time.perf_counter() - start
-    start = time.perf_counter()
+    clock.lap("refine")
     generator = torch.Generator().manual_seed(seed + 1)
     points, normals, colours, rows = level_set_points(
         flat, config.surface_points, inputs.world_from_cam[:, :3, 3], generator
@@ -92,21 +114,30 @@ def sugar_mesh(
     if inputs.structure is not None:  # completion's Gaussians outside the room boundary are outliers
         keep = observed | inside_boundary(points, inputs.structure, config.boundary_margin_m)
         points, normals, colours, observed = points[keep], normals[keep], colours[keep], observed[keep]
-    timings["sample"] = time.perf_counter() - start
-    start = time.perf_counter()
+    if config.floor_planarise and floor is not None:
+        moved = planarise_floor(
+            points, normals, floor, config.floor_planarise_band_m, config.floor_planarise_tilt_deg
+        )
+        logger.info("floor: %d of %d surface points moved onto the floor plane", moved.sum(), len(points))
+    clock.lap("sample")
     mesh, densities = poisson_surface(points, normals, colours, config)
-    timings["poisson"] = time.perf_counter() - start
-    start = time.perf_counter()
+    clock.lap("poisson")
     mesh = trim_mesh(mesh, densities, points, colours, config, inputs.structure, observed)
-    timings["trim"] = time.perf_counter() - start
-    return MeshResult("sugar", mesh_to_arrays(mesh), timings, stats)
+    if config.floor_planarise and floor is not None:
+        moved = planarise_mesh_floor(
+            mesh, floor, config.floor_planarise_band_m, config.floor_planarise_tilt_deg
+        )
+        logger.info("floor: %d of %d mesh vertices moved onto the floor plane", moved, len(mesh.vertices))
+    clock.lap("trim")
+    return MeshResult("sugar", mesh_to_arrays(mesh), clock.wall_s, stats, cpu_s=clock.cpu_s)
 
 
 def baseline_mesh(inputs: MeshInputs, views: list[RenderedView], config: MeshConfig) -> MeshResult:
     """The TSDF baseline of the same views."""
-    start = time.perf_counter()
+    clock = Stopwatch()
     mesh = tsdf_mesh(views, inputs.camera, config.tsdf_voxel_m, config.tsdf_trunc_voxels, config.max_depth_m)
-    return MeshResult("tsdf", mesh_to_arrays(mesh), {"tsdf": time.perf_counter() - start})
+    clock.lap("tsdf")
+    return MeshResult("tsdf", mesh_to_arrays(mesh), clock.wall_s, cpu_s=clock.cpu_s)
 
 
 def build_meshes(
@@ -147,6 +178,7 @@ def _build_meshes(
     seed: int,
 ) -> dict[str, MeshResult]:
     start = time.perf_counter()
+    clock = Stopwatch()
     inputs = read_mesh_inputs(run_root, camera, config)
     floor = find_floor(inputs.gaussians, inputs.world_from_cam, inputs.structure, seed=seed)
     views = render_views(
@@ -158,7 +190,7 @@ def _build_meshes(
         max_depth_m=config.max_depth_m,
         background=background,
     )
-    render_s = time.perf_counter() - start
+    clock.lap("views")
     results = {}
     for method in methods:
         result = (
@@ -166,7 +198,7 @@ def _build_meshes(
             if method == "sugar"
             else baseline_mesh(inputs, views, config)
         )
-        result.timings_s["views"] = render_s
+        result.timings_s["views"], result.cpu_s["views"] = clock.wall_s["views"], clock.cpu_s["views"]
         result.floor_source = None if floor is None else floor.source
         result.path = path = Path(run_root) / mesh_file_name(method, config.method)
         write_mesh_ply(

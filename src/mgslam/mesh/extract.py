@@ -7,7 +7,10 @@ colour and its normal oriented towards the nearest view camera. Open3D's screene
 reconstruction turns them into a watertight surface, which is then trimmed: vertices of low
 Poisson density (the bottom ``density_trim_quantile``), vertices farther than ``support_radius_m``
 from every sample, and vertices outside the structure boundary (plus a margin) are removed.
-Vertex colours are those of the nearest sample.
+Vertex colours are those of the nearest sample. With a floor reference, the floor vertices of the
+trimmed mesh are finally moved onto the floor plane as the samples were
+(:func:`~mgslam.mesh.floor.planarise_floor`): Poisson's own smoothing leaves bumps where samples
+that were not moved (tilted more than the limit) meet the floor.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from mgslam.config.mesh import MeshConfig
 from mgslam.io.ply_mesh import TriangleMeshArrays
 from mgslam.io.structure_file import StructureCalibration
 from mgslam.mesh.flat import FlatGaussians
+from mgslam.mesh.floor import FloorReference, planarise_floor
 
 logger = logging.getLogger(__name__)
 
@@ -159,3 +163,19 @@ def trim_mesh(
         int(remove.sum()),
     )
     return mesh
+
+
+def planarise_mesh_floor(
+    mesh: o3d.geometry.TriangleMesh, floor: FloorReference, band_m: float, max_tilt_deg: float
+) -> int:
+    """Moves the mesh's floor vertices onto the floor plane and recomputes the normals, in place.
+
+    A vertex is floor by :func:`~mgslam.mesh.floor.planarise_floor`'s test on its vertex normal.
+    Returns the number of vertices moved.
+    """
+    mesh.compute_vertex_normals()
+    vertices, normals = np.asarray(mesh.vertices).copy(), np.asarray(mesh.vertex_normals).copy()
+    moved = planarise_floor(vertices, normals, floor, band_m, max_tilt_deg)
+    mesh.vertices = o3d.utility.Vector3dVector(vertices)
+    mesh.compute_vertex_normals()
+    return int(moved.sum())

@@ -4,6 +4,11 @@ In order of preference: ``structure.json`` (the calibrated Manhattan up axis and
 the Gaussians whose semantic feature decodes to *floor* (a plane fit); without either, the
 dominant plane below the camera path whose normal is within ``_MAX_TILT_DEG`` of the cameras'
 mean up direction (RANSAC). None when none of these finds a floor; the caller skips the term.
+
+:func:`planarise_floor` applies the same Manhattan prior to the surface samples before Poisson:
+samples near the floor plane whose normal is near the up axis are moved onto one plane of normal
+``up`` (its height the median of theirs), so the extracted floor is flat rather than bumpy with the
+depth noise the Gaussians kept.
 """
 
 from __future__ import annotations
@@ -44,6 +49,33 @@ class FloorReference:
     def distance_m(self, points: np.ndarray) -> np.ndarray:
         """Signed height of N×3 world points above the floor plane."""
         return np.asarray(points, np.float64) @ self.up_in_world - self.height_m
+
+
+def planarise_floor(
+    points: np.ndarray, normals: np.ndarray, floor: FloorReference, band_m: float, max_tilt_deg: float
+) -> np.ndarray:
+    """Moves the floor samples onto the floor plane and sets their normals to up, in place.
+
+    Args:
+        points, normals: N×3 world samples (metres) and their unit normals (either sign).
+        floor: the floor reference; its up axis is the plane's normal.
+        band_m: a sample is floor when it lies within this of the reference plane ...
+        max_tilt_deg: ... and its normal within this angle of the up axis.
+
+    Returns:
+        N bool: the samples that were moved. Their common height is the median of their heights,
+        not the reference's, so that an offset of the reference does not shift the floor.
+    """
+    up = floor.up_in_world
+    heights = points @ up
+    on_floor = (np.abs(heights - floor.height_m) < band_m) & (
+        np.abs(normals @ up) >= np.cos(np.radians(max_tilt_deg))
+    )
+    if on_floor.any():
+        height = float(np.median(heights[on_floor]))
+        points[on_floor] -= (heights[on_floor] - height)[:, None] * up
+        normals[on_floor] = up * np.sign(normals[on_floor] @ up)[:, None]
+    return on_floor
 
 
 def floor_gaussians(arrays: GaussianArrays) -> np.ndarray:

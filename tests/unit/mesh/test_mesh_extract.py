@@ -9,8 +9,9 @@ from tests.unit.mesh.scenes import plane_gaussians
 
 from mgslam.config.mesh import MeshConfig
 from mgslam.io.structure_file import StructureCalibration
-from mgslam.mesh.extract import LEVEL, inside_boundary, level_set_points, trim_mesh
+from mgslam.mesh.extract import LEVEL, inside_boundary, level_set_points, planarise_mesh_floor, trim_mesh
 from mgslam.mesh.flat import FlatGaussians
+from mgslam.mesh.floor import FloorReference
 
 
 def test_level_set_points_lie_on_each_gaussians_ellipse_with_normals_towards_the_camera():
@@ -74,3 +75,27 @@ def test_the_boundary_trims_only_surface_that_no_observed_sample_supports():
         colours = np.full_like(points, 0.5)
         trimmed = trim_mesh(mesh, np.ones(len(vertices)), points, colours, config, structure, observed)
         assert np.asarray(trimmed.vertices)[:, 0].max() == pytest.approx(kept_max_x)
+
+
+def test_planarise_mesh_floor_flattens_a_bumpy_floor_and_leaves_a_raised_step(rng):
+    """A 2 m x 1 m grid at z = 0 with 4 mm bumps, and a step 0.2 m up over x > 1.5: the floor
+    vertices end on one plane with normals straight up; the step's vertices stay where they were."""
+    import open3d as o3d
+
+    mesh, vertices = _plane_mesh(2.0, n=40)
+    vertices = vertices.copy()
+    floor_part = vertices[:, 0] <= 1.5
+    vertices[floor_part, 2] = rng.normal(0.0, 0.004, floor_part.sum())
+    vertices[~floor_part, 2] = 0.2
+    mesh.vertices = o3d.utility.Vector3dVector(vertices)
+    mesh.compute_vertex_normals()
+    tilt_before = np.degrees(np.arccos(np.abs(np.asarray(mesh.vertex_normals)[floor_part, 2])))
+    assert tilt_before.mean() > 5.0  # the bumps are real
+    reference = FloorReference(np.array([0.0, 0.0, 1.0]), 0.01, "structure", False)
+    moved = planarise_mesh_floor(mesh, reference, band_m=0.03, max_tilt_deg=45.0)
+    after, normals = np.asarray(mesh.vertices), np.asarray(mesh.vertex_normals)
+    assert moved == np.sum(floor_part & (vertices[:, 0] < 1.5 - 1e-9))  # the seam column is tilted
+    inner = vertices[:, 0] < 1.45
+    assert np.ptp(after[inner, 2]) < 1e-12 and abs(after[inner, 2][0]) < 0.002  # median of the bumps
+    assert np.allclose(np.abs(normals[inner, 2]), 1.0)
+    assert np.array_equal(after[~floor_part], vertices[~floor_part])

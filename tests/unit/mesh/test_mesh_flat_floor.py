@@ -10,7 +10,7 @@ from tests.unit.mesh.scenes import box_room, box_room_views
 from mgslam.geometry import quat_xyzw_to_matrix
 from mgslam.io.structure_file import StructureCalibration, StructurePlane
 from mgslam.mesh.flat import FlatGaussians, facing_normals
-from mgslam.mesh.floor import find_floor
+from mgslam.mesh.floor import FloorReference, find_floor, planarise_floor
 
 
 def test_flat_gaussians_pin_the_smallest_axis_and_prune_transparent_ones(rng):
@@ -97,3 +97,33 @@ def test_no_floor_without_labels_structure_or_plane_below_the_cameras(caplog):
     with caplog.at_level(logging.WARNING):
         assert find_floor(walls_only, box_room_views(), None) is None
     assert "floor-normal term is skipped" in caplog.text
+
+
+def test_planarise_floor_moves_only_near_level_floor_samples_onto_one_plane_of_normal_up(rng):
+    """A floor at 0.31 m along a tilted up axis with 5 mm height noise and normals up to 10 deg off;
+    a wall through the floor and a table top 0.7 m up must stay where they are."""
+    up = np.array([0.1, -0.2, 1.0]) / np.linalg.norm([0.1, -0.2, 1.0])
+    side = np.cross(up, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    reference = FloorReference(up, 0.30, "structure", False)  # 1 cm below the floor's true height
+    n = 2000
+    in_plane = rng.uniform(-2, 2, (n, 2)) @ np.stack([side, np.cross(up, side)])
+    floor_points = in_plane + (0.31 + rng.normal(0, 0.005, n))[:, None] * up
+    tilt = np.radians(rng.uniform(0, 10, n))
+    floor_normals = np.cos(tilt)[:, None] * up + np.sin(tilt)[:, None] * side
+    floor_normals[: n // 2] *= -1  # the sign is kept
+    wall_points = in_plane[:200] + rng.uniform(0.0, 0.02, 200)[:, None] * up
+    table_points = in_plane[:200] + 0.7 * up
+    points = np.concatenate([floor_points, wall_points, table_points])
+    normals = np.concatenate([floor_normals, np.tile(side, (200, 1)), np.tile(up, (200, 1))])
+    before_points, before_normals = points.copy(), normals.copy()
+    moved = planarise_floor(points, normals, reference, band_m=0.03, max_tilt_deg=20.0)
+    assert moved.tolist() == [True] * n + [False] * 400
+    heights = points[:n] @ up
+    assert np.allclose(heights, np.median(before_points[:n] @ up), atol=1e-12)
+    assert abs(heights[0] - 0.31) < 1e-3
+    # each sample moved along up only, by its own height offset
+    offsets = points[:n] - before_points[:n]
+    assert np.allclose(np.cross(offsets, up), 0.0, atol=1e-12)
+    assert np.allclose(normals[:n], up * np.sign(before_normals[:n] @ up)[:, None])
+    assert np.array_equal(points[n:], before_points[n:]) and np.array_equal(normals[n:], before_normals[n:])
