@@ -5,10 +5,11 @@ regularisers, Poisson reconstruction) but no weights or step counts; the default
 for a 2-core CPU, not tuned one by one. Measured on the synthetic 300-frame room (its run's map,
 ``benchmarks/mesh.py``, load ~24): 150 refinement steps raised F@2cm of the Poisson mesh from
 0.682 (no refinement) to 0.740 and lowered its floor normal error from 11.8 to 10.3 degrees; the
-default is now 60 steps for time (not re-measured on the room). On the partial preset's completed
-preview map (75k Gaussians, load ~35) screened Poisson at depth 9 took 45 s of the stage's CPU
-time and 60 refinement steps 11 s; one torch thread ran a step in 0.13-0.14 s of CPU against 2.0 s
-with two (2.4-5.5 s against 36-43 s of wall time).
+default is now 60 steps for time. On the room's preview map (seed 0, 82k Gaussians, load 22-35)
+Poisson at depth 9 took 29.5 s of CPU time and at depth 8 7.5 s, F@2cm 0.905 (depth 9) against
+0.908 (depth 8 with the floor planarisation), and the floor planarisation lowered the floor normal
+error from 7.8 degrees (depth 9, none) to 1.5.
+One torch thread ran a refinement step in 0.13-0.14 s of CPU against 2.0 s with two.
 """
 
 from __future__ import annotations
