@@ -96,7 +96,8 @@ def sugar_mesh(
     config: MeshConfig,
     seed: int = 0,
 ) -> MeshResult:
-    """Flat Gaussians, regularised refinement, level-set points, Poisson (paper §III-D)."""
+    """Flat Gaussians, regularised refinement, level-set points, Poisson (paper §III-D); with a floor
+    reference and ``config.floor_planarise``, the floor's points and vertices are made planar."""
     clock = Stopwatch()
     flat = FlatGaussians(inputs.gaussians, config.prune_opacity, config.opaque_opacity, config.flat_scale_m)
     if len(flat) == 0:
