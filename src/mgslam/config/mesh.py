@@ -5,10 +5,11 @@ regularisers, Poisson reconstruction) but no weights or step counts; the default
 for a 2-core CPU, not tuned one by one. Measured on the synthetic 300-frame room (its run's map,
 ``benchmarks/mesh.py``, load ~24): 150 refinement steps raised F@2cm of the Poisson mesh from
 0.682 (no refinement) to 0.740 and lowered its floor normal error from 11.8 to 10.3 degrees; the
-default is now 60 steps for time (not re-measured on the room). On the partial preset's completed
-preview map (75k Gaussians, load ~35) screened Poisson at depth 9 took 45 s of the stage's CPU
-time and 60 refinement steps 11 s; one torch thread ran a step in 0.13-0.14 s of CPU against 2.0 s
-with two (2.4-5.5 s against 36-43 s of wall time).
+default is now 60 steps for time. On the room's preview map (seed 0, 82k Gaussians, load 22-35)
+Poisson at depth 9 took 29.5 s of CPU time and at depth 8 7.5 s, F@2cm 0.905 (depth 9) against
+0.908 (depth 8 with the floor planarisation), and the floor planarisation lowered the floor normal
+error from 7.8 degrees (depth 9, none) to 1.5.
+One torch thread ran a refinement step in 0.13-0.14 s of CPU against 2.0 s with two.
 """
 
 from __future__ import annotations
@@ -68,8 +69,21 @@ class MeshConfig:
         0.05, "without floor labels, a pixel is floor when its surface lies this close to the floor plane"
     )
     # --- extraction ---------------------------------------------------------------------------------
+    floor_planarise: bool = doc_field(
+        True,
+        "the floor's surface points (before Poisson) and mesh vertices (after) are moved onto one plane "
+        "of normal up (the Manhattan prior; needs a floor reference)",
+    )
+    floor_planarise_band_m: float = doc_field(
+        0.03, "a surface point is floor when it lies this close to the floor plane ..."
+    )
+    floor_planarise_tilt_deg: float = doc_field(
+        45.0,
+        "... and its normal this close to the up axis (on the room's map a third of the floor Gaussians "
+        "were tilted by more than 20 degrees)",
+    )
     surface_points: int = doc_field(300_000, "points sampled on the flat Gaussians' level set for Poisson")
-    poisson_depth: int = doc_field(9, "octree depth of screened Poisson reconstruction")
+    poisson_depth: int = doc_field(8, "octree depth of screened Poisson reconstruction")
     poisson_samples_per_node: float = doc_field(
         1.5, "Poisson: minimum samples per octree node (larger averages more noisy points per cell)"
     )
@@ -115,6 +129,8 @@ class MeshConfig:
             need(getattr(self, name) >= 0, name, "must be >= 0")
         need(self.sdf_samples >= 1, "sdf_samples", "must be >= 1")
         need(self.floor_band_m > 0, "floor_band_m", "must be > 0")
+        need(self.floor_planarise_band_m > 0, "floor_planarise_band_m", "must be > 0")
+        need(0 < self.floor_planarise_tilt_deg < 90, "floor_planarise_tilt_deg", "must be in (0, 90)")
         need(self.surface_points >= 1000, "surface_points", "must be >= 1000")
         need(5 <= self.poisson_depth <= 12, "poisson_depth", "must be in [5, 12]")
         need(self.poisson_samples_per_node >= 1, "poisson_samples_per_node", "must be >= 1")
