@@ -2,9 +2,9 @@
 
 For each case (a finished ``mgslam run`` folder and its synthetic data set) the mesh stage runs in
 a child process (wall time and that process's peak RSS), then both meshes are scored against the
-ground-truth scene mesh (:mod:`mgslam.eval.mesh_quality`, after the ATE alignment). Targets (issue
-13): F@5cm >= 1.1x TSDF and F@2cm >= TSDF on the noisy ``room`` and ``partial`` presets; floor normal
-error <= 2 deg; mesh stage <= 120 s and <= 4 GiB peak RSS for the 300-frame room.
+ground-truth scene mesh (:mod:`mgslam.eval.mesh_quality`, after the trajectory's pose alignment).
+Targets (issue 13): F@5cm >= 1.1x TSDF and F@2cm >= TSDF on the noisy ``room`` and ``partial``
+presets; floor normal error <= 2 deg; mesh stage <= 120 s and <= 4 GiB peak RSS for the 300-frame room.
 
     .venv/bin/python benchmarks/mesh.py --case room RUN_DIR DATA [--case partial RUN_DIR DATA]
 
@@ -85,7 +85,7 @@ def score(run_dir: Path, data: Path) -> dict:
     gt_t, gt_poses = sequence.ground_truth()
     est_t, est_poses = read_tum_trajectory(run_dir / "trajectory.txt")
     trajectory = evaluate_trajectory(gt_t, gt_poses, est_t, est_poses)
-    gt_from_est = trajectory.ate.alignment.matrix()
+    gt_from_est = trajectory.pose_alignment().matrix()
     return evaluate_run_meshes(run_dir, data, sequence.camera, gt_poses, gt_from_est)["meshes"]
 
 

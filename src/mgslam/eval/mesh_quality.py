@@ -332,7 +332,8 @@ def evaluate_run_meshes(
         run_root: the run folder (``mesh.ply``, ``mesh_tsdf.ply``, ...).
         dataset_path: the data set (``scene/mesh.ply``, ``scene/manhattan.json``).
         camera: the data set's camera; ``gt_world_from_cam``: its ground-truth poses (N×4×4).
-        gt_from_est: 4×4 map from the run's world into the ground truth's (the ATE alignment).
+        gt_from_est: 4×4 map from the run's world into the ground truth's (the trajectory's pose
+            alignment, :meth:`mgslam.eval.trajectory.TrajectoryEvaluation.pose_alignment`).
 
     Returns:
         ``{"protocol", "meshes": {file name: MeshQuality.to_dict()}}``, or None when the run has no

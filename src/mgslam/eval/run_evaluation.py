@@ -552,7 +552,7 @@ def _evaluate_meshes(
     ground_truth = sequence.ground_truth()
     if ground_truth is None or trajectory is None:
         return None
-    gt_from_est = trajectory.ate.alignment.matrix()
+    gt_from_est = trajectory.pose_alignment().matrix()  # the orientations fix the tilt (see its doc)
     scores = evaluate_run_meshes(run.root, sequence.path, sequence.camera, ground_truth[1], gt_from_est)
     return None if scores is None else MeshSection(scores)
 

@@ -47,7 +47,7 @@ from mgslam.eval.run_evaluation import (
     read_run,
 )
 from mgslam.eval.trajectory import TrajectoryEvaluation
-from mgslam.geometry import invert, pose_alignment
+from mgslam.geometry import invert
 from mgslam.io.ply_gaussians import GaussianArrays, read_gaussian_ply
 from mgslam.io.run_dir import RunDirectory
 from mgslam.io.structure_file import read_structure
@@ -132,8 +132,7 @@ def axis_error_deg(R_est: np.ndarray, R_true: np.ndarray) -> float:
 def est_from_gt_pose_alignment(evaluation: TrajectoryEvaluation) -> np.ndarray:
     """4×4 ``est_world_from_gt_world`` from the associated poses' orientations and centroids
     (:func:`mgslam.geometry.pose_alignment`)."""
-    poses = evaluation.associated
-    return invert(pose_alignment(poses.est_world_from_cam, poses.gt_world_from_cam).matrix())
+    return invert(evaluation.pose_alignment().matrix())
 
 
 def rotation_angle_deg(a: np.ndarray, b: np.ndarray) -> float:

@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from mgslam.errors import EvaluationError
 from mgslam.eval.protocol import ATE_MAX_DT_S, trajectory_protocol_line
-from mgslam.geometry import Similarity, invert, umeyama_alignment
+from mgslam.geometry import Similarity, invert, pose_alignment, umeyama_alignment
 from mgslam.io.association import associate_timestamps
 from mgslam.io.trajectory import read_tum_trajectory
 
@@ -302,6 +302,13 @@ class TrajectoryEvaluation:
     rpe: RpeResult
     protocol: str
     keyframe_ate: AteResult | None = None
+
+    def pose_alignment(self) -> Similarity:
+        """Rigid ``gt_world_from_est_world`` whose rotation is the mean rotation between the associated
+        camera orientations (:func:`mgslam.geometry.pose_alignment`). The ATE's fit of the positions
+        leaves the tilt loose on a path at one height; surfaces (floor, ceiling, mesh) are scored after
+        this one."""
+        return pose_alignment(self.associated.est_world_from_cam, self.associated.gt_world_from_cam)
 
     def to_dict(self) -> dict:
         """JSON-ready summary (metres, degrees)."""
