@@ -36,6 +36,34 @@ def _usable(depth_m: np.ndarray, config: DepthTermConfig) -> np.ndarray:
     return np.isfinite(depth_m) & (depth_m > config.min_depth_m) & (depth_m < config.max_depth_m)
 
 
+def block_median_depth(depth_m: np.ndarray, block: int, config: DepthTermConfig) -> np.ndarray:
+    """The (H // block)×(W // block) float32 median of the usable depth of every block×block block
+    (0 where fewer than half its pixels are usable); sample ``(j, i)`` sits at pixel
+    ``(block * i + (block - 1) / 2, block * j + (block - 1) / 2)``.
+
+    One pixel per block would keep the full per-pixel noise (about 1 cm at 2 m on Kinect-like
+    depth), and normals from neighbours a few centimetres apart then scatter so much that
+    :func:`planar_mask` rejects most of a plain wall (bare_fast seed 1, frame 205: 16 % of the
+    keyframe map kept, against 99.9 % usable depth). The median also keeps one side of a depth edge
+    instead of averaging across it.
+    """
+    depth = np.asarray(depth_m, np.float32)
+    h, w = depth.shape[0] // block, depth.shape[1] // block
+    blocks = depth[: h * block, : w * block].reshape(h, block, w, block).transpose(0, 2, 1, 3)
+    blocks = blocks.reshape(h, w, block * block)
+    usable = _usable(blocks, config)
+    n = usable.sum(axis=2)
+    ordered = np.sort(np.where(usable, blocks, np.inf), axis=2)
+    median = np.take_along_axis(ordered, np.maximum((n - 1) // 2, 0)[..., None], axis=2)[..., 0]
+    return np.where(2 * n >= block * block, median, 0.0).astype(np.float32)
+
+
+def block_intrinsics(camera: Camera, block: int) -> tuple[float, float, float, float]:
+    """Intrinsics ``(fx, fy, cx, cy)`` of a :func:`block_median_depth` image."""
+    centre = (block - 1) / 2
+    return camera.fx / block, camera.fy / block, (camera.cx - centre) / block, (camera.cy - centre) / block
+
+
 def planar_mask(normal: np.ndarray, min_cos: float = PLANAR_MIN_COS) -> np.ndarray:
     """H×W bool: pixels with a normal that agrees with every 4-neighbour's normal to ``min_cos``.
 
@@ -77,21 +105,15 @@ class DepthSources:
 def depth_sources(depth_m: np.ndarray, camera: Camera, config: DepthTermConfig) -> DepthSources:
     """Samples an H×W depth image (m, 0 = invalid) on the source pyramid, in the camera frame.
 
-    Level ``l`` takes every ``source_stride_px * 2^l``-th pixel of every such row, offset by half a
-    stride so that the levels interleave; normals come from the sampled neighbours (points
-    without a normal, at depth edges and holes, or on creases are left out).
+    Level ``l`` is the :func:`block_median_depth` of blocks of ``source_stride_px * 2^l`` pixels;
+    normals come from the neighbouring samples (points without a normal, at depth edges and
+    holes, or on creases are left out). Sigmas are those of one pixel's depth (conservative).
     """
-    depth = np.asarray(depth_m, np.float32)
     points, normals, sigmas, levels = [], [], [], []
     for level in range(SOURCE_LEVELS):
         stride = config.source_stride_px * 2**level
-        off = stride // 2
-        z = depth[off::stride, off::stride].copy()
-        z[~_usable(z, config)] = 0.0
-        fx, fy = camera.fx / stride, camera.fy / stride
-        vertex, normal, _ = backproject_depth(
-            z, fx, fy, (camera.cx - off) / stride, (camera.cy - off) / stride
-        )
+        z = block_median_depth(depth_m, stride, config)
+        vertex, normal, _ = backproject_depth(z, *block_intrinsics(camera, stride))
         keep = planar_mask(normal) & (z > 0)
         points.append(vertex[keep])
         normals.append(normal[keep])
@@ -112,22 +134,15 @@ class KeyframeDepth:
     sigma: np.ndarray
 
 
-def target_intrinsics(camera: Camera, stride: int) -> tuple[float, float, float, float]:
-    """Intrinsics of a map that samples every ``stride``-th pixel from pixel 0."""
-    return camera.fx / stride, camera.fy / stride, camera.cx / stride, camera.cy / stride
-
-
 def keyframe_depth(depth_m: np.ndarray, camera: Camera, config: DepthTermConfig) -> KeyframeDepth:
-    """The vertex / normal / sigma maps of a keyframe's depth (every ``target_stride_px`` pixels).
+    """The vertex / normal / sigma maps of a keyframe's depth: the :func:`block_median_depth` of
+    blocks of ``target_stride_px`` pixels (intrinsics: :func:`block_intrinsics`).
 
     Pixels without a normal (depth edges, holes) or on a crease (:func:`planar_mask`) get no
     vertex, so no point associates with them.
     """
-    stride = config.target_stride_px
-    depth = np.asarray(depth_m, np.float32)[::stride, ::stride].copy()
-    depth[~_usable(depth, config)] = 0.0
-    fx, fy, cx, cy = target_intrinsics(camera, stride)
-    vertex, normal, _ = backproject_depth(depth, fx, fy, cx, cy)
+    depth = block_median_depth(depth_m, config.target_stride_px, config)
+    vertex, normal, _ = backproject_depth(depth, *block_intrinsics(camera, config.target_stride_px))
     vertex[~planar_mask(normal)] = 0.0
     return KeyframeDepth(vertex, normal, depth_sigma_m(vertex[..., 2], config))
 
@@ -184,7 +199,7 @@ class DepthMaps:
             sources,
             [self._maps[k] for k in ids],
             np.stack([kf_poses[k] for k in ids]),
-            target_intrinsics(self.camera, self.config.target_stride_px),
+            block_intrinsics(self.camera, self.config.target_stride_px),
         )
 
 

@@ -245,7 +245,8 @@ class LocalMapper:
 
     def _bundle_adjust(self, local: list[Keyframe], n_fixed: int) -> None:
         """BA of the ``local`` keyframes and their landmarks, with up to ``n_fixed`` other keyframes
-        that see the most of those landmarks held fixed (and the first keyframe, else the oldest)."""
+        that see the most of those landmarks held fixed (and the first keyframe, else the oldest, and
+        every :attr:`~mgslam.tracking.map.Keyframe.held` one)."""
         with self.map.lock:
             local_ids = {k.id for k in local}
             pts = np.unique(np.concatenate([k.point_lm[k.point_lm >= 0] for k in local]))
@@ -267,6 +268,8 @@ class LocalMapper:
             fixed = np.array([False] * len(local) + [True] * (len(frames) - len(local)))
             # The first keyframe anchors the gauge; else the oldest local keyframe does.
             fixed |= np.array([f.id == 0 for f in frames])
+            # Poses the features do not determine stay where depth alignment put them (Keyframe.held).
+            fixed |= np.array([f.held for f in frames])
             if not fixed.any():
                 fixed[int(np.argmin([f.id for f in frames]))] = True
             poses = np.array([f.cam_from_world for f in frames])

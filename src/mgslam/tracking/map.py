@@ -38,6 +38,9 @@ class Keyframe:
         point_lm, line_lm: N and M int64 landmark id per keypoint / segment, -1 = none.
         covisible: ``{kf_id: shared landmarks}`` (edges with >= 15 shared, or the best one).
         bad: True once culled.
+        held: its features alone leave its pose undetermined (tracked by depth alignment): bundle
+            adjustment, which has no depth term, holds it fixed (left free, a few points drag it
+            centimetres along a plain wall and its depth map then disagrees with its neighbours').
     """
 
     id: int
@@ -50,6 +53,7 @@ class Keyframe:
     line_lm: np.ndarray
     covisible: dict[int, int] = field(default_factory=dict)
     bad: bool = False
+    held: bool = False
     _tree: cKDTree | None = field(default=None, repr=False, compare=False)
 
     def keypoint_tree(self) -> cKDTree:

@@ -115,6 +115,9 @@ class _Current:
     vo_in_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     #: Statistics of the last pose optimisation (``min_eigenvalue``, ``depth_inliers``, ...).
     solve_stats: dict = field(default_factory=dict)
+    #: The last pose optimisation's points and lines alone left the pose ill-conditioned or with
+    #: fewer than ``min_local_map_inliers`` inliers (the depth term and prior determined it).
+    feature_blind: bool = False
 
     def clear_associations(self) -> None:
         self.point_lm[:] = -1
@@ -464,6 +467,7 @@ class Tracker:
                 cur.obs,
                 cur.point_lm.copy(),
                 cur.line_lm.copy(),
+                held=cur.feature_blind,
             )
             self.map.add_keyframe(kf)
             for kind, lms in ((POINT, kf.point_lm), (LINE, kf.line_lm)):
@@ -524,13 +528,13 @@ class Tracker:
         n_map = int(result.point_inlier[: len(pi)].sum()) + int(result.line_inlier.sum())
         ill_posed = result.stats["min_eigenvalue"] < self.config.lost_min_eigenvalue
         weak = ill_posed or n_map < self.config.depth.max_feature_inliers
+        cur.feature_blind = ill_posed or n_map < self.config.min_local_map_inliers
         if weak and self._depth is not None:
             depth = self._depth_problem(cur, start)
             if depth is not None:
                 # The prior only where the features leave the pose undetermined: with tens of
                 # inliers it is no help and (TUM fr1/rpy, first 100 frames) costs accuracy.
-                blind = ill_posed or n_map < self.config.min_local_map_inliers
-                prior = self._motion_prior(cur.index) if with_prior and blind else None
+                prior = self._motion_prior(cur.index) if with_prior and cur.feature_blind else None
                 pose, result = optimize_pose(
                     *problem, depth=depth, depth_settings=self._depth_settings, prior=prior
                 )

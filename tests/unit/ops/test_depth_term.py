@@ -8,7 +8,7 @@ import pytest
 from mgslam.config.depth_term import DepthTermConfig
 from mgslam.geometry import exp_se3, invert, log_se3
 from mgslam.ops import optim
-from mgslam.tracking.depth_alignment import depth_problem, depth_sources, keyframe_depth, target_intrinsics
+from mgslam.tracking.depth_alignment import depth_problem, depth_sources, keyframe_depth, block_intrinsics
 from mgslam.types import Camera
 
 CAMERA = Camera(262.5, 262.5, 159.5, 119.5, 320, 240)
@@ -40,7 +40,7 @@ def _problem(cam_from_world: np.ndarray, kf_from_worlds: list[np.ndarray], confi
     src = depth_sources(_render_box(invert(cam_from_world), box=box), CAMERA, config)
     maps = [keyframe_depth(_render_box(invert(k), box=box), CAMERA, config) for k in kf_from_worlds]
     return depth_problem(
-        src, maps, np.stack(kf_from_worlds), target_intrinsics(CAMERA, config.target_stride_px)
+        src, maps, np.stack(kf_from_worlds), block_intrinsics(CAMERA, config.target_stride_px)
     )
 
 
@@ -119,7 +119,7 @@ def test_a_single_plane_leaves_the_pose_ill_conditioned():
     wall = np.full((CAMERA.height, CAMERA.width), 2.0, np.float32)
     src = depth_sources(wall, CAMERA, config)
     target = keyframe_depth(wall, CAMERA, config)
-    problem = depth_problem(src, [target], kf[None], target_intrinsics(CAMERA, 2))
+    problem = depth_problem(src, [target], kf[None], block_intrinsics(CAMERA, 2))
     _, result = optim.optimize_pose(
         SETTINGS, kf, np.zeros((0, 3)), optim.PointObservations(np.zeros((0, 3)), np.zeros(0)), depth=problem
     )
@@ -179,7 +179,7 @@ def test_a_pose_prior_holds_what_a_plain_wall_leaves_undetermined():
     truth[:3, 3] = [0.01, -0.02, 0.1]  # facing the wall square on, 1.9 m away
     src = depth_sources(_wall_depth(truth), CAMERA, config)
     problem = depth_problem(
-        src, [keyframe_depth(_wall_depth(kf), CAMERA, config)], kf[None], target_intrinsics(CAMERA, 2)
+        src, [keyframe_depth(_wall_depth(kf), CAMERA, config)], kf[None], block_intrinsics(CAMERA, 2)
     )
     # The prediction errs along the wall (x, y, about z) and across it (z, about x and y).
     predicted = exp_se3(np.array([0.02, -0.015, 0.012, 0.01, -0.008, 0.02])) @ truth
