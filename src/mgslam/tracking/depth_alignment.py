@@ -54,8 +54,10 @@ def block_median_depth(depth_m: np.ndarray, block: int, config: DepthTermConfig)
     usable = _usable(blocks, config)
     n = usable.sum(axis=2)
     ordered = np.sort(np.where(usable, blocks, np.inf), axis=2)
-    median = np.take_along_axis(ordered, np.maximum((n - 1) // 2, 0)[..., None], axis=2)[..., 0]
-    return np.where(2 * n >= block * block, median, 0.0).astype(np.float32)
+    lower = np.take_along_axis(ordered, np.maximum((n - 1) // 2, 0)[..., None], axis=2)[..., 0]
+    upper = np.take_along_axis(ordered, np.maximum(n // 2, 0)[..., None], axis=2)[..., 0]
+    enough = 2 * n >= block * block
+    return np.where(enough, 0.5 * (lower + np.where(enough, upper, 0.0)), 0.0).astype(np.float32)
 
 
 def block_intrinsics(camera: Camera, block: int) -> tuple[float, float, float, float]:

@@ -8,7 +8,7 @@ import pytest
 from mgslam.config.depth_term import DepthTermConfig
 from mgslam.geometry import exp_se3, invert, log_se3
 from mgslam.ops import optim
-from mgslam.tracking.depth_alignment import depth_problem, depth_sources, keyframe_depth, block_intrinsics
+from mgslam.tracking.depth_alignment import block_intrinsics, depth_problem, depth_sources, keyframe_depth
 from mgslam.types import Camera
 
 CAMERA = Camera(262.5, 262.5, 159.5, 119.5, 320, 240)

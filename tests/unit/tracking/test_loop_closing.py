@@ -109,11 +109,13 @@ def test_two_rooms_of_the_same_layout_close_no_loop(tmp_path_factory):
     assert loops == []
 
 
-def test_global_bundle_adjustment_pulls_a_displaced_keyframe_back(synthetic_room):
+def _global_ba_after_displacing(sequence, held: bool):
+    """Tracks every third of 60 frames, moves the middle keyframe 1.4 cm (its ``held`` flag set as
+    given) and runs a global BA; returns (that keyframe, its pose before the move, the BA updates)."""
     config = tracking_preset("default")
-    with Tracker(synthetic_room.camera, config) as tracker:
+    with Tracker(sequence.camera, config) as tracker:
         for i in range(0, 60, 3):
-            tracker.track(synthetic_room[i])
+            tracker.track(sequence[i])
         kfs = sorted(tracker.map.live_keyframes(), key=lambda k: k.id)
         assert len(kfs) >= 4
         moved = kfs[len(kfs) // 2]
@@ -121,11 +123,24 @@ def test_global_bundle_adjustment_pulls_a_displaced_keyframe_back(synthetic_room
         shifted = before.copy()
         shifted[:3, 3] += [0.012, -0.008, 0.0]  # 1.4 cm off (a few pixels), the landmarks stay
         moved.cam_from_world = shifted
+        moved.held = held
         mapper = LocalMapper(
-            tracker.map, synthetic_room.camera, config,
-            solver_settings(synthetic_room.camera, config, bundle_adjustment=True),
+            tracker.map, sequence.camera, config,
+            solver_settings(sequence.camera, config, bundle_adjustment=True),
         )  # fmt: skip
         mapper.global_bundle_adjustment()
-        updates = mapper.pop_pose_updates()
+        return moved, before, mapper.pop_pose_updates()
+
+
+def test_global_bundle_adjustment_pulls_a_displaced_keyframe_back(synthetic_room):
+    moved, before, updates = _global_ba_after_displacing(synthetic_room, held=False)
     assert moved.id in updates and 0 not in updates  # the first keyframe holds the gauge
     assert np.linalg.norm(moved.cam_from_world[:3, 3] - before[:3, 3]) < 0.003
+
+
+def test_bundle_adjustment_leaves_a_held_keyframe_where_tracking_put_it(synthetic_room):
+    """A keyframe tracked by depth alignment (``held``) is not moved by BA, which sees no depth:
+    on bare_fast seed 1, left free, keyframes with 2-6 points moved 4-7 cm along a plain wall."""
+    moved, before, updates = _global_ba_after_displacing(synthetic_room, held=True)
+    assert moved.id not in updates and len(updates) > 0
+    assert np.allclose(moved.cam_from_world[:3, 3] - before[:3, 3], [0.012, -0.008, 0.0])
