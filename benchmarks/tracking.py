@@ -16,8 +16,10 @@ wall time of the tracking thread, its FPS, and its CPU time (``time.thread_time`
 jobs on the machine; the feature extractor's line thread is not included in it; offline runs
 leave out the keyframes, whose synchronous local mapping runs in the same thread). The reference
 figures are ORB-SLAM2 RGB-D / ManhattanSLAM / Open3D on these frames (../shared/data/README.md);
-ratios are ours / theirs. The ablation (points / + lines / + fusion / + depth term) runs on
-``--ablation`` sequences; its ratio is against points only, in the same process. The speed
+ratios are ours / theirs. The ablation (points / + lines / + fusion / + depth term, and the depth
+term without its motion prior (``-prior``) or with bundle adjustment free to move the keyframes
+tracked by depth (``-hold``)) runs on ``--ablation`` sequences; its ratio is against points only, in
+the same process. The speed
 section compares the default tracker with the same tracker without the depth term, in the same
 process (``tracking_ms_vs_depth_off``), and records the load average.
 
@@ -62,6 +64,7 @@ DEFAULT_ABLATION = (
     "synthetic_textureless",
     "synthetic_bare_seed0",
     "synthetic_bare_fast_seed0",
+    "synthetic_bare_fast_seed1",
     "icl_office_kt0",
 )
 TRACKING_STAGES = ("extract", "track", "local_map", "keyframe")
@@ -97,8 +100,13 @@ def _all_sequences(skip_synthetic: bool) -> dict[str, Callable[[], Path]]:
     return sequences
 
 
+def _with_depth(config: TrackingConfig, **changes) -> TrackingConfig:
+    """``config`` with ``changes`` to its depth-term settings."""
+    return dataclasses.replace(config, depth=dataclasses.replace(config.depth, **changes))
+
+
 def _depth_off(config: TrackingConfig) -> TrackingConfig:
-    return dataclasses.replace(config, depth=dataclasses.replace(config.depth, enabled=False))
+    return _with_depth(config, enabled=False)
 
 
 def _ate_cm(sequence, timestamps: np.ndarray, poses: np.ndarray) -> float:
@@ -163,6 +171,8 @@ def _ablation_configs(base: TrackingConfig) -> dict[str, TrackingConfig]:
         ),
         "+fusion": plain,
         "+depth": base,
+        "+depth -prior": _with_depth(base, motion_prior=False),
+        "+depth -hold": _with_depth(base, hold_keyframes=False),
     }
 
 
@@ -247,7 +257,7 @@ def main() -> None:
     for name, rows in ablation.items():
         print(f"\nablation on {name}: ATE cm (ratio vs points) | lost")
         for label, r in rows.items():
-            print(f"  {label:10s} {r['ate_cm']:7.3f} ({r['ate_vs_points']:.2f}) | {r['lost']}")
+            print(f"  {label:13s} {r['ate_cm']:7.3f} ({r['ate_vs_points']:.2f}) | {r['lost']}")
     for name, r in speed.items():
         print(f"\nspeed on {name}, local mapping threaded (load {r['load_before']} -> {r['load_after']}):")
         for label in ("default", "depth_off"):

@@ -44,6 +44,15 @@ class DepthTermConfig:
         0.5, "a pose from depth alone (few features) needs this fraction of the source points as inliers"
     )
 
+    motion_prior: bool = doc_field(
+        True, "use the motion model's prediction as a pose prior where the features leave the pose blind"
+    )
+    hold_keyframes: bool = doc_field(
+        True,
+        "bundle adjustment holds keyframes whose pose the features left blind (tracked by depth "
+        "alignment) fixed: BA has no depth term, and on bare_fast seed 1 it moved keyframes with 2-6 "
+        "points 4-7 cm along a plain wall",
+    )
     motion_prior_sigma_m: float = doc_field(
         0.006,
         "where the term joins and the features alone leave the pose ill-conditioned or track fewer than "

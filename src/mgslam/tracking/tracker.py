@@ -467,7 +467,7 @@ class Tracker:
                 cur.obs,
                 cur.point_lm.copy(),
                 cur.line_lm.copy(),
-                held=cur.feature_blind,
+                held=cur.feature_blind and self.config.depth.hold_keyframes,
             )
             self.map.add_keyframe(kf)
             for kind, lms in ((POINT, kf.point_lm), (LINE, kf.line_lm)):
@@ -548,8 +548,10 @@ class Tracker:
 
     def _motion_prior(self, index: int) -> PosePrior | None:
         """The motion model's prediction of frame ``index`` as a pose prior whose sigmas grow with
-        the frames since the last tracked one; None when the motion model is not usable."""
-        if self._last is None or not self._motion.usable(self._last.index, index):
+        the frames since the last tracked one; None when the motion model is not usable or
+        ``depth.motion_prior`` is off."""
+        usable = self._last is not None and self._motion.usable(self._last.index, index)
+        if not (usable and self.config.depth.motion_prior):
             return None
         gap = index - self._last.index
         c = self.config.depth

@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 
+import pytest
+
 from mgslam.config.tracking import tracking_preset
+from mgslam.datasets import open_sequence
+from mgslam.datasets.synthetic import SynthConfig, synthesize
 from mgslam.eval.trajectory import absolute_trajectory_error, associate_poses
 from mgslam.tracking import STATE_LOST, Tracker
 
@@ -31,3 +35,14 @@ def test_without_the_depth_term_the_bare_room_is_lost(synthetic_bare):
         synthetic_bare, dataclasses.replace(base, depth=dataclasses.replace(base.depth, enabled=False))
     )
     assert states.count(STATE_LOST) > 20
+
+
+@pytest.mark.slow
+def test_fast_turns_in_the_bare_room_keep_every_frame(tmp_path):
+    """bare_fast seed 1 to frame 215 (fast turns, 2-40 point inliers from frame 160): before the
+    keyframe depth maps were block medians and depth-tracked keyframes were held in BA, frames
+    204-239 were lost (ATE 16.4 cm on all 240 frames)."""
+    synthesize(SynthConfig(preset="bare_fast", seed=1, first_frames=215, heldout_views=0), tmp_path)
+    states, ate_m = _run(open_sequence(tmp_path), tracking_preset("default"))
+    assert len(states) == 215 and STATE_LOST not in states
+    assert ate_m < 0.01
