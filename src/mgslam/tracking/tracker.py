@@ -116,6 +116,9 @@ class _Current:
     vo_in_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     #: Statistics of the last pose optimisation (``min_eigenvalue``, ``depth_inliers``, ...).
     solve_stats: dict = field(default_factory=dict)
+    #: The last pose optimisation's points and lines alone left the pose ill-conditioned or with
+    #: fewer than ``min_local_map_inliers`` inliers (the depth term and prior determined it).
+    feature_blind: bool = False
 
     def clear_associations(self) -> None:
         self.point_lm[:] = -1
@@ -498,6 +501,7 @@ class Tracker:
                 cur.obs,
                 cur.point_lm.copy(),
                 cur.line_lm.copy(),
+                held=cur.feature_blind and self.config.depth.hold_keyframes,
             )
             self.map.add_keyframe(kf)
             for kind, lms in ((POINT, kf.point_lm), (LINE, kf.line_lm)):
@@ -558,13 +562,13 @@ class Tracker:
         n_map = int(result.point_inlier[: len(pi)].sum()) + int(result.line_inlier.sum())
         ill_posed = result.stats["min_eigenvalue"] < self.config.lost_min_eigenvalue
         weak = ill_posed or n_map < self.config.depth.max_feature_inliers
+        cur.feature_blind = ill_posed or n_map < self.config.min_local_map_inliers
         if weak and self._depth is not None:
             depth = self._depth_problem(cur, start)
             if depth is not None:
                 # The prior only where the features leave the pose undetermined: with tens of
                 # inliers it is no help and (TUM fr1/rpy, first 100 frames) costs accuracy.
-                blind = ill_posed or n_map < self.config.min_local_map_inliers
-                prior = self._motion_prior(cur.index) if with_prior and blind else None
+                prior = self._motion_prior(cur.index) if with_prior and cur.feature_blind else None
                 pose, result = optimize_pose(
                     *problem, depth=depth, depth_settings=self._depth_settings, prior=prior
                 )
@@ -578,8 +582,10 @@ class Tracker:
 
     def _motion_prior(self, index: int) -> PosePrior | None:
         """The motion model's prediction of frame ``index`` as a pose prior whose sigmas grow with
-        the frames since the last tracked one; None when the motion model is not usable."""
-        if self._last is None or not self._motion.usable(self._last.index, index):
+        the frames since the last tracked one; None when the motion model is not usable or
+        ``depth.motion_prior`` is off."""
+        usable = self._last is not None and self._motion.usable(self._last.index, index)
+        if not (usable and self.config.depth.motion_prior):
             return None
         gap = index - self._last.index
         c = self.config.depth
