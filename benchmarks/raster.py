@@ -216,26 +216,88 @@ def time_case(g: GaussianParams, camera: Camera, world_from_cam: np.ndarray, bac
     return result
 
 
-def fragments(g: GaussianParams, camera: Camera, world_from_cam: np.ndarray) -> tuple[int, int]:
-    """Gaussian-pixel evaluations of one native forward and one backward pass."""
+def _stage_calls(g: GaussianParams, camera: Camera, world_from_cam: np.ndarray) -> dict:
+    """The native stages of one render and its backward as zero-argument calls (shared inputs)."""
     from mgslam.render.render import camera_from_world_matrix
 
     view = camera_from_world_matrix(world_from_cam, None, torch.device("cpu")).float()
     intr = (camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height)
+    size = (camera.width, camera.height)
     with torch.no_grad():
         m2d, conics, depths, radii = project_gaussians(g.means, g.log_scales, g.quats_xyzw, view, *intr, 0.01)
         opacities = torch.sigmoid(g.opacity_logits)
         channels = torch.cat([g.colors, g.features, depths[:, None]], 1).contiguous()
         background = torch.zeros(channels.shape[1])
-        bins = bin_gaussians(m2d, conics, opacities, depths, radii, camera.width, camera.height)
-        image, trans, _, last, fwd = rasterize_forward_native(
-            m2d, conics, opacities, channels, background, bins, camera.width, camera.height
+        bins = bin_gaussians(m2d, conics, opacities, depths, radii, *size)
+        image, trans, _, last, _ = rasterize_forward_native(
+            m2d, conics, opacities, channels, background, bins, *size
         )
-        saved = (m2d, conics, opacities, channels, background, trans, last)
-        *_, bwd = rasterize_backward_native(
-            saved, bins, camera.width, camera.height, torch.ones_like(image), torch.ones_like(trans)
-        )
-    return fwd, bwd
+    saved = (m2d, conics, opacities, channels, background, trans, last)
+    n = g.means.shape[0]
+    grads = [torch.empty(n, 3), torch.empty(n, 3), torch.empty(n, 4), torch.empty(4, 4)]
+    ones_n = torch.ones(n)
+    return {
+        "project": lambda: core().raster_project_forward(
+            g.means, g.log_scales, g.quats_xyzw, view, *intr, 0.01, m2d, conics, depths, radii
+        ),
+        "bin": lambda: bin_gaussians(m2d, conics, opacities, depths, radii, *size),
+        "tile forward": lambda: rasterize_forward_native(
+            m2d, conics, opacities, channels, background, bins, *size
+        ),
+        "tile backward + reduction": lambda: rasterize_backward_native(
+            saved, bins, *size, torch.ones_like(image), torch.ones_like(trans)
+        ),
+        "project backward": lambda: core().raster_project_backward(
+            g.means, g.log_scales, g.quats_xyzw, view, *intr, radii, m2d, conics, ones_n, *grads
+        ),
+    }
+
+
+def fragments(g: GaussianParams, camera: Camera, world_from_cam: np.ndarray) -> tuple[int, int]:
+    """Gaussian-pixel evaluations of one native forward and one backward pass."""
+    calls = _stage_calls(g, camera, world_from_cam)
+    return calls["tile forward"]()[-1], calls["tile backward + reduction"]()[-1]
+
+
+def stage_times(g: GaussianParams, camera: Camera, world_from_cam: np.ndarray, timed: dict, repeats: int):
+    """Median 1-thread CPU time (ms) of each native stage, and of the rest of ``render`` (torch
+    glue: pose, concatenation, sigmoid, loss, autograd) as the forward / forward+backward times in
+    ``timed`` minus the native stages they contain."""
+    calls = _stage_calls(g, camera, world_from_cam)
+    with _OneThread():
+        stages = {name: _median_ms(call, repeats, time.thread_time) for name, call in calls.items()}
+    forward_native = stages["project"] + stages["bin"] + stages["tile forward"]
+    stages["torch glue, forward"] = timed["forward_cpu_ms_1thread"] - forward_native
+    stages["torch glue, forward+backward"] = (
+        timed["forward_backward_cpu_ms_1thread"]
+        - forward_native
+        - stages["tile backward + reduction"]
+        - stages["project backward"]
+    )
+    return stages
+
+
+BASELINE_KERNEL = "tile kernels before issue #15 item 1 (commit e7b9b56)"
+
+
+def baseline_row(path: Path) -> dict | None:
+    """The old kernel's 640x480 100k figures, carried from run to run in ``path``: its stored
+    ``baseline`` entry, else (first run after the change) the 640x480 100k row that file holds."""
+    try:
+        previous = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if previous.get("baseline"):
+        return previous["baseline"]
+    old = next((r for r in previous.get("rows", []) if r["width"] == 640 and r["gaussians"] == 100_000), None)
+    if old is None:
+        return None
+    return dict(
+        kernel=BASELINE_KERNEL,
+        load_average_before=previous.get("load_average_before"),
+        simd_path=previous.get("cpu", {}).get("simd_path"),
+        **old,
+    )
 
 
 def camera_at(width: int) -> Camera:
@@ -303,8 +365,24 @@ def main() -> None:
                 f"{row['forward_fragments_per_s'] / 1e9:>7.2f} {100 * row['forward_peak_fraction']:>6.1f}"
             )
 
-    # Does the AVX-512 path pay? The 640x480 100k scene through both kernels.
+    # Where the time goes: per-stage 1-thread CPU time of the 640x480 100k case.
     g, world_from_cam, camera = scenes[(640, 100_000)]
+    row = next(r for r in rows if r["width"] == 640 and r["gaussians"] == 100_000)
+    stages = stage_times(g, camera, world_from_cam, row, repeats)
+    print("stages, 640x480 100k, median 1-thread CPU ms:")
+    for name, ms in stages.items():
+        print(f"  {name:30s} {ms:6.1f}")
+    baseline = baseline_row(RESULTS)
+    if baseline is not None:
+        keys = ("forward_cpu_ms_1thread", "forward_backward_cpu_ms_1thread")
+        keys += ("forward_ms", "forward_backward_ms")
+        for key in keys:
+            print(
+                f"vs stored baseline ({baseline['kernel']}, load {baseline['load_average_before'][0]:.1f}): "
+                f"{key} {baseline[key]:.1f} -> {row[key]:.1f} ms ({baseline[key] / row[key]:.2f}x)"
+            )
+
+    # Does the AVX-512 path pay? The 640x480 100k scene through both kernels.
     simd = {}
     for forced in ("avx2", "avx512") if path == "avx512" else ("avx2",):
         force_simd_path(forced)
@@ -361,11 +439,15 @@ def main() -> None:
         load_average_before=load_before,
         load_average_after=load_after,
         rows=rows,
+        stages_640x480_100k_cpu_ms_1thread=stages,
         simd_paths_640x480_100k=simd,
         torch_reference=reference,
     )
+    result["baseline"] = baseline_row(RESULTS)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(result, indent=2) + "\n")
+    tmp = RESULTS.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(result, indent=2) + "\n")
+    tmp.replace(RESULTS)
     print(f"wrote {RESULTS}")
 
 

@@ -15,6 +15,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -52,7 +53,7 @@ struct Args {
 
 // Per-thread scratch: the tile's Gaussians (SoA) and per-pixel state planes, allocated once per call.
 struct Scratch {
-  std::vector<float> mx, my, A, B, C, op, col;
+  std::vector<float> mx, my, A, B, C, op, cut, kx, col;
   std::vector<int32_t> rlo, rhi;
   std::vector<int32_t> row_lists;  // forward: per-row list positions, up to 16 x max_list
   std::vector<float> out_planes;   // forward: one row's channel planes, nc x 16
@@ -63,8 +64,8 @@ struct Scratch {
   alignas(64) float Bk[kTilePixels];
   alignas(64) float last[kTilePixels];  // list position (exact in float below 2^24), -1 = none
   Scratch(int64_t max_list, int nc)
-      : mx(max_list), my(max_list), A(max_list), B(max_list), C(max_list), op(max_list),
-        col(max_list * nc), rlo(max_list), rhi(max_list), row_lists(kTile * max_list),
+      : mx(max_list), my(max_list), A(max_list), B(max_list), C(max_list), op(max_list), cut(max_list),
+        kx(max_list), col(max_list * nc), rlo(max_list), rhi(max_list), row_lists(kTile * max_list),
         out_planes(static_cast<size_t>(nc) * kTile), pix(static_cast<size_t>(nc) * kTilePixels),
         acc(static_cast<size_t>(2 * nc) * kTile) {}
 };
@@ -85,7 +86,28 @@ MGSLAM_INLINE TileGeom tile_geom(int tile, const Args& a) {
   return t;
 }
 
-template <int NC>
+// The exponent below which Gaussian g has alpha < 1/255: cut = -ln2 (e + m - 1 + 0.0861) for
+// 255 o = m 2^e (m in [1, 2)) is at most -ln(255 o) (bin.cc's bound), so o exp(power) < 1/255 there.
+MGSLAM_INLINE float alpha_cut(float opacity) {
+  const float x = std::max(255.0f * opacity, 1.0f);
+  uint32_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  const uint32_t mant_bits = (bits & 0x007FFFFFu) | 0x3F800000u;
+  float mant;
+  std::memcpy(&mant, &mant_bits, sizeof mant);
+  const float e = static_cast<float>(static_cast<int>(bits >> 23) - 127);
+  return -0.69314718f * (e + mant - 1.0f + 0.0861f);
+}
+
+// Whether the kernels of lane width W test each tile row against the Gaussian's alpha cut before
+// evaluating it (row_below_cut). Measured with callgrind on the 640x480 100k benchmark scene: with
+// 8-lane half rows (AVX2) 44 % of the evaluations are skipped, -18 % instructions in the backward
+// pass and -6 % in the forward; with 16-lane rows (AVX-512) only 14 % are skippable and the test
+// did not pay in CPU time.
+template <int W>
+constexpr bool RowCut = W == 8;
+
+template <int NC, bool Cut>
 MGSLAM_INLINE void gather(const TileGeom& t, const Args& a, Scratch& s) {
   const int nc = NC > 0 ? NC : a.nc;
   for (int64_t j = 0; j < t.count; ++j) {
@@ -96,11 +118,28 @@ MGSLAM_INLINE void gather(const TileGeom& t, const Args& a, Scratch& s) {
     s.B[j] = a.conics[3 * g + 1];
     s.C[j] = a.conics[3 * g + 2];
     s.op[j] = a.opacities[g];
+    if constexpr (Cut) {
+      s.cut[j] = alpha_cut(s.op[j]);
+      s.kx[j] = -s.B[j] / s.A[j];  // A > 0 for every binned Gaussian (positive definite conic)
+    }
     for (int c = 0; c < nc; ++c) s.col[j * nc + c] = a.channels[static_cast<int64_t>(g) * nc + c];
     const float ey = a.row_extent[g];
     s.rlo[j] = std::max(0, static_cast<int>(std::ceil(s.my[j] - ey)) - t.y0);
     s.rhi[j] = std::min(t.rows - 1, static_cast<int>(std::floor(s.my[j] + ey)) - t.y0);
   }
+}
+
+// True when Gaussian j has alpha < 1/255 on every lane of a tile row: the exponent's maximum over
+// the row's span of dx (lane 0 has dx = dx0, the last lane dx0 - span; the quadratic peaks at dx = -B dy / A),
+// with a margin for rounding and the vector exp's error, is below the Gaussian's cut. Skipping such
+// a row is exact: every lane would blend alpha = 0 and add zero gradients.
+MGSLAM_INLINE bool row_below_cut(const Scratch& s, int64_t j, float dx0, float span, float dy, float bdy,
+                                 float cdy) {
+  const float A = s.A[j];
+  const float d = std::min(std::max(s.kx[j] * dy, dx0 - span), dx0);
+  const float peak = (-0.5f * A * d - bdy) * d - cdy;
+  const float magnitude = 0.5f * A * d * d + std::fabs(bdy * d) + cdy;
+  return peak + 1e-3f + 1e-5f * magnitude < s.cut[j];
 }
 
 constexpr int kStopCheckEvery = 8;  // Gaussians between checks whether a row group's pixels all stopped
@@ -121,7 +160,7 @@ MGSLAM_INLINE int64_t forward_tile(int tile, const Args& a, Scratch& s) {
   constexpr int kGroups = kTile / R;
   const int nc = NC > 0 ? NC : a.nc;
   const TileGeom t = tile_geom(tile, a);
-  gather<NC>(t, a, s);
+  gather<NC, RowCut<W>>(t, a, s);
   // Group lists: for each row group the list positions of the Gaussians reaching it, in depth order.
   int64_t group_start[kGroups + 1] = {0};
   for (int64_t j = 0; j < t.count; ++j)
@@ -163,11 +202,21 @@ MGSLAM_INLINE int64_t forward_tile(int tile, const Args& a, Scratch& s) {
       for (int64_t k = group_start[q]; k < group_start[q + 1]; ++k) {
         const int32_t j = lists[k];
         const float A = s.A[j], B = s.B[j], C = s.C[j], op = s.op[j];
+        const float dx0 = s.mx[j] - px0;
+        bool skip[R];
+        bool skip_all = true;
+        for (int i = 0; i < R; ++i) {
+          const float dy = s.my[j] - py[i];
+          skip[i] = RowCut<W> && row_below_cut(s, j, dx0, W - 1, dy, B * dy, 0.5f * C * dy * dy);
+          skip_all = skip_all && skip[i];
+        }
+        if (skip_all) continue;
         const float* col = s.col.data() + static_cast<int64_t>(j) * nc;
-        const F dx = splat<F>(s.mx[j] - px0) - lane;
+        const F dx = splat<F>(dx0) - lane;
         const F qx = (-0.5f * A) * dx * dx;
         const F jf = splat<F>(static_cast<float>(j));
         for (int i = 0; i < R; ++i) {
+          if (skip[i]) continue;
           const float dy = s.my[j] - py[i];
           const F power = qx - (0.5f * C * dy * dy) - (B * dy) * dx;
           const F og = op * vexp<W>(power);
@@ -187,8 +236,8 @@ MGSLAM_INLINE int64_t forward_tile(int tile, const Args& a, Scratch& s) {
               vstore(acc, vload<F>(acc) + w * col[c]);
             }
           }
+          frags += W;
         }
-        frags += R * W;
         if ((k - group_start[q]) % kStopCheckEvery == kStopCheckEvery - 1) {
           F live = T[0];
           for (int i = 1; i < R; ++i) live += T[i];
@@ -233,7 +282,7 @@ MGSLAM_INLINE int64_t backward_tile(int tile, const Args& a, Scratch& s) {
   const int nc = NC > 0 ? NC : a.nc;
   const int stride = 6 + nc;
   const TileGeom t = tile_geom(tile, a);
-  gather<NC>(t, a, s);
+  gather<NC, RowCut<W>>(t, a, s);
   const int width = a.k.width;
   float row_max_last[kTile];
   float max_last = -1.0f;
@@ -281,10 +330,12 @@ MGSLAM_INLINE int64_t backward_tile(int tile, const Args& a, Scratch& s) {
       const float dy = my - static_cast<float>(t.y0 + r);
       const float cdy = 0.5f * C * dy * dy, bdy = B * dy;
       for (int h = 0; h < kTile; h += W) {
+        const float dx0 = mx - static_cast<float>(t.x0 + h);
+        if (RowCut<W> && row_below_cut(s, j, dx0, W - 1, dy, bdy, cdy)) continue;
         const int p = r * kTile + h;
         F gc = zero;
         for (int c = 0; c < nc; ++c) gc += vload<F>(s.pix.data() + c * kTilePixels + p) * col[c];
-        const F dx = splat<F>(mx - static_cast<float>(t.x0 + h)) - vload<F>(kLaneIndex);
+        const F dx = splat<F>(dx0) - vload<F>(kLaneIndex);
         const F power = (-0.5f * A) * dx * dx - cdy - bdy * dx;
         const F G = vexp<W>(power);
         const F og = op * G;
@@ -317,8 +368,8 @@ MGSLAM_INLINE int64_t backward_tile(int tile, const Args& a, Scratch& s) {
             vstore(ac, vload<F>(ac) + wv * vload<F>(s.pix.data() + c * kTilePixels + p));
           }
         }
+        frags += W;
       }
-      frags += kTile;
     }
     float* out = a.frag_grad + static_cast<int64_t>(a.lists.pair_slots[t.start + j]) * stride;
     out[0] = hsum<W>(g_mx);
@@ -469,8 +520,9 @@ int64_t rasterize_backward(int64_t n, const float* means2d, const float* conics,
   a.grad_image = grad_image;
   a.grad_transmittance = grad_transmittance;
   const int stride = 6 + n_channels;
-  std::vector<float> frag_grad(static_cast<size_t>(lists.n_pairs) * stride);
-  a.frag_grad = frag_grad.data();
+  // Every slot is written by its tile (zeros past the tile's last contributor): no initialisation.
+  std::unique_ptr<float[]> frag_grad(new float[static_cast<size_t>(lists.n_pairs) * stride]);
+  a.frag_grad = frag_grad.get();
   const int64_t frags = run_tiles<true>(a);
   // Each Gaussian sums its own slots in a fixed order: no atomics, bitwise reproducible.
   const int64_t* base = lists.pair_base;
@@ -480,7 +532,7 @@ int64_t rasterize_backward(int64_t n, const float* means2d, const float* conics,
     float* gch = grad_channels + g * n_channels;
     for (int c = 0; c < n_channels; ++c) gch[c] = 0.0f;
     for (int64_t slot = base[g]; slot < base[g + 1]; ++slot) {
-      const float* f = frag_grad.data() + slot * stride;
+      const float* f = frag_grad.get() + slot * stride;
       for (int c = 0; c < 6; ++c) sums[c] += f[c];
       for (int c = 0; c < n_channels; ++c) gch[c] += f[6 + c];
     }

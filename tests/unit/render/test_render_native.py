@@ -103,3 +103,55 @@ def test_pose_gradient_matches_reference_away_from_identity(helpers):
         (out.color.square().sum() + out.depth.sum()).backward()
         grads[backend] = delta.grad
     assert helpers.rel_err(grads["cpu"], grads["torch"]) < 1e-3
+
+
+def _tile_fragments(g, camera) -> tuple[int, int]:
+    """Fragments (Gaussian-pixel evaluations) of one native forward and backward at the identity pose."""
+    from mgslam.ops.raster import (
+        bin_gaussians,
+        project_gaussians,
+        rasterize_backward_native,
+        rasterize_forward_native,
+    )
+
+    intr = (camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height)
+    size = (camera.width, camera.height)
+    with torch.no_grad():
+        m2d, conics, depths, radii = project_gaussians(
+            g.means, g.log_scales, g.quats_xyzw, torch.eye(4), *intr, 0.01
+        )
+        opacities = torch.sigmoid(g.opacity_logits)
+        channels = torch.cat([g.colors, g.features, depths[:, None]], 1).contiguous()
+        background = torch.zeros(channels.shape[1])
+        bins = bin_gaussians(m2d, conics, opacities, depths, radii, *size)
+        image, trans, _, last, fwd = rasterize_forward_native(
+            m2d, conics, opacities, channels, background, bins, *size
+        )
+        saved = (m2d, conics, opacities, channels, background, trans, last)
+        *_, bwd = rasterize_backward_native(
+            saved, bins, *size, torch.ones_like(image), torch.ones_like(trans)
+        )
+    return fwd, bwd
+
+
+def test_avx2_row_cut_skips_half_rows_and_matches_reference(helpers):
+    # The AVX2 kernels skip each 8-pixel half row on which a Gaussian's alpha stays below 1/255
+    # (row_below_cut). Small elongated Gaussians make many half rows skippable; images and every
+    # gradient must still match the reference, and the kernels must evaluate fewer fragments than
+    # the AVX-512 ones, which evaluate every 16-pixel row they visit.
+    g = helpers.make_gaussians(500, seed=7, log_scale_range=(-5.0, -2.5))
+    force_simd_path("avx2")
+    try:
+        _assert_match(helpers, g, CAMERA, np.eye(4))
+        fwd_avx2, bwd_avx2 = _tile_fragments(g, CAMERA)
+    finally:
+        force_simd_path("")
+    if simd_path() != "avx512":
+        pytest.skip("this CPU has no AVX-512 to compare fragment counts with")
+    fwd_avx512, bwd_avx512 = _tile_fragments(g, CAMERA)
+    assert fwd_avx2 < 0.9 * fwd_avx512 and bwd_avx2 < 0.9 * bwd_avx512, (
+        fwd_avx2,
+        fwd_avx512,
+        bwd_avx2,
+        bwd_avx512,
+    )
