@@ -30,6 +30,7 @@ from mgslam.ops.raster import (
     rasterize_backward_native,
     rasterize_forward_native,
     simd_path,
+    tile_fragments,
 )
 from mgslam.render import GaussianParams, render
 from mgslam.types import Camera
@@ -255,26 +256,25 @@ def _stage_calls(g: GaussianParams, camera: Camera, world_from_cam: np.ndarray) 
 
 def fragments(g: GaussianParams, camera: Camera, world_from_cam: np.ndarray) -> tuple[int, int]:
     """Gaussian-pixel evaluations of one native forward and one backward pass."""
-    calls = _stage_calls(g, camera, world_from_cam)
-    return calls["tile forward"]()[-1], calls["tile backward + reduction"]()[-1]
+    from mgslam.render.render import camera_from_world_matrix
+
+    view = camera_from_world_matrix(world_from_cam, None, torch.device("cpu")).float()
+    intr = (camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height)
+    with torch.no_grad():
+        m2d, conics, depths, radii = project_gaussians(g.means, g.log_scales, g.quats_xyzw, view, *intr, 0.01)
+        channels = torch.cat([g.colors, g.features, depths[:, None]], 1)
+        return tile_fragments(
+            m2d, conics, torch.sigmoid(g.opacity_logits), channels, depths, radii, *intr[4:]
+        )
 
 
-def stage_times(g: GaussianParams, camera: Camera, world_from_cam: np.ndarray, timed: dict, repeats: int):
-    """Median 1-thread CPU time (ms) of each native stage, and of the rest of ``render`` (torch
-    glue: pose, concatenation, sigmoid, loss, autograd) as the forward / forward+backward times in
-    ``timed`` minus the native stages they contain."""
+def stage_times(g: GaussianParams, camera: Camera, world_from_cam: np.ndarray, repeats: int) -> dict:
+    """Median 1-thread CPU time (ms) of each native stage of one render and its backward. What
+    ``render`` spends besides (pose, concatenation, sigmoid, the loss, autograd) is the forward or
+    forward+backward time minus the stages it contains, up to the noise of separate medians."""
     calls = _stage_calls(g, camera, world_from_cam)
     with _OneThread():
-        stages = {name: _median_ms(call, repeats, time.thread_time) for name, call in calls.items()}
-    forward_native = stages["project"] + stages["bin"] + stages["tile forward"]
-    stages["torch glue, forward"] = timed["forward_cpu_ms_1thread"] - forward_native
-    stages["torch glue, forward+backward"] = (
-        timed["forward_backward_cpu_ms_1thread"]
-        - forward_native
-        - stages["tile backward + reduction"]
-        - stages["project backward"]
-    )
-    return stages
+        return {name: _median_ms(call, repeats, time.thread_time) for name, call in calls.items()}
 
 
 BASELINE_KERNEL = "tile kernels before issue #15 item 1 (commit e7b9b56)"
@@ -368,10 +368,16 @@ def main() -> None:
     # Where the time goes: per-stage 1-thread CPU time of the 640x480 100k case.
     g, world_from_cam, camera = scenes[(640, 100_000)]
     row = next(r for r in rows if r["width"] == 640 and r["gaussians"] == 100_000)
-    stages = stage_times(g, camera, world_from_cam, row, repeats)
+    stages = stage_times(g, camera, world_from_cam, repeats)
     print("stages, 640x480 100k, median 1-thread CPU ms:")
     for name, ms in stages.items():
         print(f"  {name:30s} {ms:6.1f}")
+    native_forward = stages["project"] + stages["bin"] + stages["tile forward"]
+    print(
+        f"  native stages of the forward {native_forward:.1f} of {row['forward_cpu_ms_1thread']:.1f}; "
+        f"of forward+backward {sum(stages.values()):.1f} of {row['forward_backward_cpu_ms_1thread']:.1f} "
+        "(the rest: torch around the native ops)"
+    )
     baseline = baseline_row(RESULTS)
     if baseline is not None:
         keys = ("forward_cpu_ms_1thread", "forward_backward_cpu_ms_1thread")

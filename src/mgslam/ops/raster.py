@@ -158,6 +158,26 @@ def rasterize_backward_native(
     return g_means2d, g_conics, g_opacities, g_channels, int(frags)
 
 
+def tile_fragments(
+    means2d: torch.Tensor, conics: torch.Tensor, opacities: torch.Tensor, channels: torch.Tensor,
+    depths: torch.Tensor, radii: torch.Tensor, width: int, height: int,
+) -> tuple[int, int]:  # fmt: skip
+    """Work of the tile kernels on projected Gaussians: the Gaussian-pixel evaluations of one native
+    forward and one backward pass (black background, unit image and transmittance gradients), for
+    benchmarks and tests. Lane width and the AVX2 row cut make them depend on the SIMD path."""
+    with torch.no_grad():
+        background = torch.zeros(channels.shape[1])
+        bins = bin_gaussians(means2d, conics, opacities, depths, radii, width, height)
+        image, trans, _, last, forward = rasterize_forward_native(
+            means2d, conics, opacities, channels, background, bins, width, height
+        )
+        saved = (means2d, conics, opacities, channels, background, trans, last)
+        *_, backward = rasterize_backward_native(
+            saved, bins, width, height, torch.ones_like(image), torch.ones_like(trans)
+        )
+    return forward, backward
+
+
 class _Rasterize(torch.autograd.Function):
     @staticmethod
     def forward(ctx, means2d, conics, opacities, channels, depths, radii, background, width, height):

@@ -107,31 +107,17 @@ def test_pose_gradient_matches_reference_away_from_identity(helpers):
 
 def _tile_fragments(g, camera) -> tuple[int, int]:
     """Fragments (Gaussian-pixel evaluations) of one native forward and backward at the identity pose."""
-    from mgslam.ops.raster import (
-        bin_gaussians,
-        project_gaussians,
-        rasterize_backward_native,
-        rasterize_forward_native,
-    )
+    from mgslam.ops.raster import project_gaussians, tile_fragments
 
     intr = (camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height)
-    size = (camera.width, camera.height)
     with torch.no_grad():
         m2d, conics, depths, radii = project_gaussians(
             g.means, g.log_scales, g.quats_xyzw, torch.eye(4), *intr, 0.01
         )
-        opacities = torch.sigmoid(g.opacity_logits)
-        channels = torch.cat([g.colors, g.features, depths[:, None]], 1).contiguous()
-        background = torch.zeros(channels.shape[1])
-        bins = bin_gaussians(m2d, conics, opacities, depths, radii, *size)
-        image, trans, _, last, fwd = rasterize_forward_native(
-            m2d, conics, opacities, channels, background, bins, *size
+        channels = torch.cat([g.colors, g.features, depths[:, None]], 1)
+        return tile_fragments(
+            m2d, conics, torch.sigmoid(g.opacity_logits), channels, depths, radii, *intr[4:]
         )
-        saved = (m2d, conics, opacities, channels, background, trans, last)
-        *_, bwd = rasterize_backward_native(
-            saved, bins, *size, torch.ones_like(image), torch.ones_like(trans)
-        )
-    return fwd, bwd
 
 
 def test_avx2_row_cut_skips_half_rows_and_matches_reference(helpers):
