@@ -101,10 +101,10 @@ MGSLAM_INLINE float alpha_cut(float opacity) {
 }
 
 // Whether the kernels of lane width W test each tile row against the Gaussian's alpha cut before
-// evaluating it (row_below_cut). Measured with callgrind on the 640x480 100k benchmark scene: with
-// 8-lane half rows (AVX2) 44 % of the evaluations are skipped, -18 % instructions in the backward
-// pass and -6 % in the forward; with 16-lane rows (AVX-512) only 14 % are skippable and the test
-// did not pay in CPU time.
+// evaluating it (row_below_cut). On the 640x480 100k scene of benchmarks/raster.py, with 8-lane half
+// rows (AVX2) 44 % of the evaluations are skipped: callgrind counts -19 % instructions in the
+// backward pass and -10 % in the forward, benchmarks/raster_ab.py 0.74x backward CPU time and 1.00x
+// forward. With 16-lane rows (AVX-512) only 14 % are skippable and the test cost 1.5-13 % CPU time.
 template <int W>
 constexpr bool RowCut = W == 8;
 
