@@ -17,12 +17,14 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from _common import write_results
 from mgslam.ops.raster import project_gaussians
 from mgslam.render.render import camera_from_world_matrix
 from raster import camera_at, room_scene
@@ -100,10 +102,10 @@ def main() -> None:
                 capture_output=True, text=True, check=True, env={**os.environ, "OMP_NUM_THREADS": "1"},
             )  # fmt: skip
             rows[path] = json.loads(run.stdout)
-    load_after = os.getloadavg()
     print(
         f"tile kernels, {args.base} vs working tree, 640x480 {args.gaussians} Gaussians, 1 thread, "
-        f"min of {args.rounds} interleaved rounds (CPU ms), load {load_before[0]:.1f} -> {load_after[0]:.1f}"
+        f"min of {args.rounds} interleaved rounds (CPU ms), "
+        f"load {load_before[0]:.1f} -> {os.getloadavg()[0]:.1f}"
     )
     head = f"{'fwd base':>8} {'fwd new':>8} {'ratio':>6} | {'bwd base':>8} {'bwd new':>8} {'ratio':>6}"
     print(f"{'path':>6} | {head} | identical")
@@ -116,20 +118,12 @@ def main() -> None:
             f"{b['backward_ms']:8.2f} {n['backward_ms']:8.2f} {r['backward_ratio']:6.3f} | "
             f"{r['bitwise_identical']}"
         )
-    result = dict(
-        benchmark="raster_ab",
-        base_revision=args.base,
-        gaussians=args.gaussians,
-        rounds=args.rounds,
-        load_average_before=load_before,
-        load_average_after=load_after,
-        paths=rows,
+    write_results(
+        RESULTS,
+        "benchmarks/raster_ab.py " + " ".join(sys.argv[1:]),
+        load_before,
+        dict(base_revision=args.base, gaussians=args.gaussians, rounds=args.rounds, paths=rows),
     )
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    tmp_out = RESULTS.with_suffix(".json.tmp")
-    tmp_out.write_text(json.dumps(result, indent=2) + "\n")
-    tmp_out.replace(RESULTS)
-    print(f"wrote {RESULTS}")
 
 
 if __name__ == "__main__":
