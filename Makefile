@@ -27,7 +27,7 @@ $(VENV)/.setup-stamp: pyproject.toml
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q "torch==2.13.0" "scikit-build-core>=0.10,<2" "nanobind>=2.4,<4" ninja "cmake>=3.26"
 	@echo "mgslam setup: installing mgslam and its dependencies (editable)"
-	$(PIP) install -q --no-build-isolation -e ".[dev,bags,viewer]"
+	$(PIP) install -q --no-build-isolation -e ".[dev,bags,viewer,rerun]"
 	@touch $@ $(VENV)/.native-stamp
 
 # Rebuilds the native core when a C++ source changes, and re-maps the package when a module is added.

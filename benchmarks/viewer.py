@@ -17,36 +17,19 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import statistics
-import tempfile
 import threading
 import time
 from pathlib import Path
 
 from _common import cached_synthetic, write_results
+from _observer_cost import alternate, timed_run
 from mgslam.config.slam import slam_preset
 from mgslam.config.viewer import ViewerConfig
 from mgslam.datasets import open_sequence
-from mgslam.io.run_dir import RunDirectory
-from mgslam.pipeline.events import RunObserver
-from mgslam.pipeline.system import SlamSystem
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "benchmarks" / "results" / "viewer.json"
 TARGET_COST = 0.05
-
-
-class _FrameClock(RunObserver):
-    """perf_counter at every tracked frame."""
-
-    def __init__(self) -> None:
-        self.times: list[float] = []
-
-    def frame_tracked(self, event) -> None:
-        self.times.append(time.perf_counter())
-
-    def loop_fps(self) -> float:
-        return (len(self.times) - 1) / (self.times[-1] - self.times[0])
 
 
 def _browser(url: str, stop: threading.Event) -> None:
@@ -63,38 +46,26 @@ def _browser(url: str, stop: threading.Event) -> None:
 
 
 def one_run(sequence, config, with_viewer: bool, browser: bool) -> dict:
-    clock = _FrameClock()
-    observers = [clock]
-    viewer = stop = None
-    if with_viewer:
-        from mgslam.viewer.live import LiveViewer
-        from mgslam.viewer.server import server_url, start_server
+    if not with_viewer:
+        return timed_run(sequence, config)
+    from mgslam.viewer.live import LiveViewer
+    from mgslam.viewer.server import server_url, start_server
 
-        viewer_config = ViewerConfig(port=0)
-        viewer = LiveViewer(start_server(viewer_config, "bench"), sequence.camera, viewer_config)
-        observers.append(viewer)
-        if browser:
-            stop = threading.Event()
-            threading.Thread(target=_browser, args=(server_url(viewer.server), stop), daemon=True).start()
-            while not viewer.server.get_clients():
-                time.sleep(0.2)
-    with tempfile.TemporaryDirectory() as folder:
-        try:
-            summary = SlamSystem(sequence, config, RunDirectory(folder), observers=tuple(observers)).run(
-                show_progress=False
-            )
-        finally:
-            if stop is not None:
-                stop.set()
-            if viewer is not None:
-                viewer.close()
-    return {
-        "viewer": with_viewer,
-        "tracking_fps": summary.tracking_fps,
-        "loop_fps": clock.loop_fps(),
-        "drawn": dict(viewer.drawn) if viewer is not None else {},
-        "load_average": os.getloadavg()[0],
-    }
+    viewer_config = ViewerConfig(port=0)
+    viewer = LiveViewer(start_server(viewer_config, "bench"), sequence.camera, viewer_config)
+    stop = None
+    if browser:
+        stop = threading.Event()
+        threading.Thread(target=_browser, args=(server_url(viewer.server), stop), daemon=True).start()
+        while not viewer.server.get_clients():
+            time.sleep(0.2)
+    try:
+        run = timed_run(sequence, config, (viewer,))
+    finally:
+        if stop is not None:
+            stop.set()
+        viewer.close()
+    return {**run, "drawn": dict(viewer.drawn)}
 
 
 def main() -> None:
@@ -108,24 +79,8 @@ def main() -> None:
     width, height = (int(v) for v in args.size.split("x"))
     sequence = open_sequence(cached_synthetic("room", args.frames, width, height))
     config = dataclasses.replace(slam_preset("preview"), max_frames=args.frames)
-    runs = []
-    for repeat in range(args.repeats):
-        for with_viewer in (False, True) if repeat % 2 == 0 else (True, False):
-            run = one_run(sequence, config, with_viewer, args.browser)
-            runs.append(run)
-            print(
-                f"viewer {'on ' if with_viewer else 'off'}: tracking {run['tracking_fps']:.2f} FPS, loop "
-                f"{run['loop_fps']:.2f} FPS, drawn {run['drawn']}, load {run['load_average']:.1f}",
-                flush=True,
-            )
-    summary = {}
-    for key in ("tracking_fps", "loop_fps"):
-        off = statistics.median(r[key] for r in runs if not r["viewer"])
-        on = statistics.median(r[key] for r in runs if r["viewer"])
-        summary[key] = {"without_viewer": off, "with_viewer": on, "ratio": on / off, "cost": 1 - on / off}
-        print(f"{key}: without {off:.2f}, with {on:.2f}, ratio {on / off:.3f} "
-              f"(cost {100 * (1 - on / off):+.1f} %, target <= {100 * TARGET_COST:.0f} %)")
-    print(f"load average {os.getloadavg()}")
+    runs, summary = alternate(args.repeats, lambda on: one_run(sequence, config, on, args.browser), "viewer")
+    print(f"target: cost <= {100 * TARGET_COST:.0f} %")
     command = f"benchmarks/viewer.py --frames {args.frames} --size {args.size} --repeats {args.repeats}"
     command += " --browser" if args.browser else ""
     results = {"runs": runs, "summary": summary, "target_cost": TARGET_COST}

@@ -33,13 +33,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="show the map, the current frame and the trajectory live in the web viewer (URL printed)",
     )
     add_viewer_address_arguments(parser, "--viewer-host", "--viewer-port")
+    parser.add_argument(
+        "--rerun", type=Path, metavar="FILE.rrd",
+        help="record frames, tracked points and lines, poses and map snapshots for the rerun viewer "
+        "(needs mgslam[rerun])",
+    )
     parser.set_defaults(handler=run)
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``mgslam run`` and ``mgslam demo``."""
     parser.add_argument(
-        "data", type=Path, help="sequence folder (TUM, Replica, ScanNet, ICL-NUIM, mgslam layout) or ROS bag"
+        "data", type=Path,
+        help="sequence folder (TUM, Replica, ScanNet, ICL-NUIM, mgslam layout), ROS bag, or "
+        "realsense://[SERIAL] (a live camera; with --max-frames)",
     )
     parser.add_argument("--out", type=Path, help="output folder (default: runs/<data folder name>)")
     add_config_arguments(parser)
@@ -121,9 +128,10 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--resume and --overwrite contradict each other; choose one")
     config = resolve_config(args)
     live = _live_viewer_config(args)
+    recording = _rerun_path(args)
     sequence = open_sequence(
         args.data, depth_scale=config.dataset.depth_scale, undistort=config.dataset.undistort,
-        strict=args.strict, bag=bag_options(args),
+        strict=args.strict, bag=bag_options(args), max_frames=config.max_frames,
     )
     if topics_line(sequence):
         print(topics_line(sequence))
@@ -132,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
         prepare_run_folder(run_dir, resume=args.resume, overwrite=args.overwrite)
         with _RunLog(run_dir), _explain_write_failures(run_dir, config, args):
             try:
-                return _run_locked(args, config, sequence, run_dir, live)
+                return _run_locked(args, config, sequence, run_dir, live, recording)
             except KeyboardInterrupt:
                 if config.mode == "realtime":
                     hint = "a realtime run cannot be resumed; start it again with --overwrite"
@@ -143,11 +151,14 @@ def run(args: argparse.Namespace) -> int:
                 raise
 
 
-def _run_locked(args: argparse.Namespace, config: SlamConfig, sequence, run_dir, live=None) -> int:
+def _run_locked(
+    args: argparse.Namespace, config: SlamConfig, sequence, run_dir, live=None, recording: Path | None = None
+) -> int:
     from mgslam.pipeline.system import SlamSystem
 
     logger.info("run %s on %s (%d frames)", run_dir.root, sequence.path, len(sequence))
-    with _live_viewer(live, sequence) as observers:
+    with _live_viewer(live, sequence) as viewers, _rerun_logger(recording, sequence) as recorders:
+        observers = viewers + recorders
         system = SlamSystem(sequence, config, run_dir, observers=observers)
         evaluate = None if args.no_eval else (lambda: evaluate_and_report(run_dir.root, sequence, config))
         summary = system.run(resume=args.resume, show_progress=not args.no_progress, evaluate=evaluate)
@@ -156,10 +167,12 @@ def _run_locked(args: argparse.Namespace, config: SlamConfig, sequence, run_dir,
             return 0
         print(summary.line())
         print(f"outputs in {run_dir.root}")
-        if observers and sys.stdin.isatty():
+        if recorders:
+            print(f"rerun recording: {recording} (open it with: rerun {shlex.quote(str(recording))})")
+        if viewers and sys.stdin.isatty():
             from mgslam.viewer.server import server_url
 
-            url = server_url(observers[0].server)
+            url = server_url(viewers[0].server)
             serve_until_interrupted(f"viewer: the run is done; the map stays at {url} until Ctrl-C")
     return 0
 
@@ -190,6 +203,44 @@ def _live_viewer(config, sequence) -> Iterator[tuple]:
         yield (viewer,)
     finally:
         viewer.close()
+
+
+def _rerun_path(args: argparse.Namespace) -> Path | None:
+    """The ``--rerun`` file (checked, and rerun-sdk found, before anything is read), or None.
+
+    Raises:
+        ConfigError: the name does not end in .rrd or names a folder.
+        RerunError: rerun-sdk is not installed.
+        OutputError: the file's folder cannot be written.
+    """
+    path = getattr(args, "rerun", None)
+    if path is None:
+        return None
+    from mgslam.io.output_folder import check_output_folder
+    from mgslam.viewer.rerun_log import import_rerun
+
+    if path.suffix != ".rrd" or path.is_dir():
+        raise ConfigError(f"{path}: --rerun takes the name of an .rrd file to write")
+    import_rerun()
+    check_output_folder(path.parent, "--rerun's folder")
+    return path
+
+
+@contextlib.contextmanager
+def _rerun_logger(path: Path | None, sequence) -> Iterator[tuple]:
+    """``(RerunLogger,)`` writing ``path`` (finished on exit, Ctrl-C included), ``()`` for None."""
+    if path is None:
+        yield ()
+        return
+    from mgslam.config.rerun_log import RerunConfig
+    from mgslam.viewer.rerun_log import RerunLogger
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    recorder = RerunLogger(path, sequence.camera, RerunConfig(), name=sequence.name)
+    try:
+        yield (recorder,)
+    finally:
+        recorder.close()
 
 
 def prepare_run_folder(run_dir, *, resume: bool, overwrite: bool) -> None:

@@ -8,6 +8,7 @@ from pathlib import Path
 from mgslam.datasets.common_layout import CALIBRATION_FILES, open_common
 from mgslam.datasets.file_sequence import FileSequence, require_folder
 from mgslam.datasets.icl_nuim import open_icl_nuim
+from mgslam.datasets.realsense import RealSenseSequence, is_realsense_uri, open_realsense
 from mgslam.datasets.replica import open_replica
 from mgslam.datasets.rosbag import BagOptions, BagSequence, is_bag, open_bag
 from mgslam.datasets.scannet import open_scannet
@@ -80,7 +81,8 @@ def open_sequence(
     format: str | None = None,
     strict: bool = False,
     bag: BagOptions | None = None,
-) -> FileSequence | BagSequence:
+    max_frames: int | None = None,
+) -> FileSequence | BagSequence | RealSenseSequence:
     """Opens the RGB-D sequence in ``path``, detecting its layout.
 
     Args:
@@ -94,10 +96,14 @@ def open_sequence(
             they are sorted and the repeats dropped, with a warning that counts them).
         bag: topic choices and ground truth for a ROS bag (a ``.bag`` file or a ROS 2 bag folder,
             opened by :func:`~mgslam.datasets.rosbag.open_bag`).
+        max_frames: for a live camera (``realsense://[SERIAL]``,
+            :func:`~mgslam.datasets.realsense.open_realsense`): the frames to capture.
 
     Raises:
         DatasetError: the folder is missing, of unknown layout, or fails the loader's checks.
     """
+    if format is None and is_realsense_uri(path):
+        return open_realsense(path, max_frames)
     if format is None and is_bag(path):
         return open_bag(path, depth_scale=depth_scale, camera=camera, undistort=undistort, options=bag)
     if format is None:
