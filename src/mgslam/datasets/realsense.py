@@ -191,11 +191,12 @@ def open_realsense(uri: str | Path, n_frames: int | None, rs=None) -> RealSenseS
         DatasetError: pyrealsense2 is missing, ``n_frames`` is not given, no camera (or none with
             that serial) is connected, several are and none is named, or the streams cannot start.
     """
+    wanted = serial_of(uri)
+    uri = f"realsense://{wanted or ''}"  # as the user typed it (a Path folds the slashes)
     if not n_frames:
         raise DatasetError(f"{uri}: a live camera needs --max-frames N, the number of frames to capture "
                            f"({STREAM_FPS} a second)")
     rs = import_pyrealsense2() if rs is None else rs
-    wanted = serial_of(uri)
     serials = [device.get_info(rs.camera_info.serial_number) for device in rs.context().query_devices()]
     if not serials:
         raise DatasetError(f"{uri}: no RealSense camera is connected")

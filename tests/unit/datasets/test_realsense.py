@@ -205,3 +205,17 @@ def test_missing_pyrealsense2_is_one_sentence(monkeypatch):
     assert str(error.value) == MISSING_PYREALSENSE
     with pytest.raises(DatasetError, match="pyrealsense2"):
         open_sequence("realsense://", max_frames=10)
+
+
+def test_mgslam_run_realsense_says_what_is_missing(monkeypatch, tmp_path, capsys):
+    import sys
+
+    from mgslam.cli import main
+
+    out = ["--out", str(tmp_path / "run"), "--no-progress"]
+    assert main(["run", "realsense://", *out]) == 2
+    assert "realsense://: a live camera needs --max-frames N" in capsys.readouterr().err
+    monkeypatch.setitem(sys.modules, "pyrealsense2", None)
+    assert main(["run", "realsense://0123", "--max-frames", "30", *out]) == 2
+    assert MISSING_PYREALSENSE in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
