@@ -24,16 +24,14 @@ from mgslam.datasets.base import Sequence
 from mgslam.datasets.undistort import Undistorter
 from mgslam.errors import DatasetError
 from mgslam.types import Camera, Frame
+from mgslam.utils.optional import import_optional, missing_package
 
 logger = logging.getLogger(__name__)
 
 SCHEME = "realsense:"
 STREAM_WIDTH, STREAM_HEIGHT, STREAM_FPS = 640, 480, 30
 FRAME_TIMEOUT_MS = 5000
-MISSING_PYREALSENSE = (
-    "realsense:// input needs the optional package pyrealsense2; install it with: "
-    "pip install 'mgslam[realsense]'"
-)
+MISSING_PYREALSENSE = missing_package("realsense:// input", "pyrealsense2", "realsense")
 
 
 def is_realsense_uri(path: str | Path) -> bool:
@@ -49,11 +47,7 @@ def serial_of(uri: str | Path) -> str | None:
 
 def import_pyrealsense2():
     """The ``pyrealsense2`` module, or a :class:`DatasetError` saying how to install it."""
-    try:
-        import pyrealsense2
-    except ImportError as exc:
-        raise DatasetError(MISSING_PYREALSENSE) from exc
-    return pyrealsense2
+    return import_optional("pyrealsense2", DatasetError, MISSING_PYREALSENSE)
 
 
 def camera_from_intrinsics(rs, intrinsics) -> Camera:

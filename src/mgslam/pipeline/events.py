@@ -9,12 +9,16 @@ the event to its own thread) or it slows the run down; the events hold reference
 
 from __future__ import annotations
 
+import logging
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from mgslam.io.ply_gaussians import GaussianArrays
 from mgslam.tracking import TrackResult
 from mgslam.types import Frame
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -64,3 +68,29 @@ class RunObserver:
 
     def run_finished(self) -> None:
         """Called once when the run's stages are done (or it was interrupted)."""
+
+
+class MapThrottle:
+    """Copies the map of at most one :class:`MapUpdated` every ``every_s`` seconds (and of every
+    final one), for an observer that shows or records snapshots.
+
+    Call :meth:`take` in ``map_updated``, where the mapper's lock is free; a failing copy is logged
+    and skipped, never raised into the mapping thread.
+    """
+
+    def __init__(self, every_s: float, clock: Callable[[], float] = time.perf_counter) -> None:
+        self.every_s = every_s
+        self._clock = clock
+        self._taken_at = -float("inf")
+
+    def take(self, event: MapUpdated) -> GaussianArrays | None:
+        """The map's copy, or None: too soon after the last one, or the copy failed."""
+        now = self._clock()
+        if not event.final and now - self._taken_at < self.every_s:
+            return None
+        self._taken_at = now
+        try:
+            return event.snapshot()
+        except Exception:  # an observer must never stop the mapping thread
+            logger.exception("copying the map for an observer failed")
+            return None

@@ -23,7 +23,7 @@ import numpy as np
 
 from mgslam.config.viewer import ViewerConfig
 from mgslam.io.ply_gaussians import GaussianArrays
-from mgslam.pipeline.events import FrameTracked, MapUpdated, RunObserver
+from mgslam.pipeline.events import FrameTracked, MapThrottle, MapUpdated, RunObserver
 from mgslam.types import Camera
 from mgslam.viewer.overlay import tracking_overlay
 from mgslam.viewer.scene import CURRENT_RGB, draw_frustum, draw_path, draw_splats, frame_view
@@ -57,7 +57,7 @@ class LiveViewer(RunObserver):
         self._poses: list[np.ndarray] = []
         self._new_keyframes: list[tuple[np.ndarray, np.ndarray]] = []
         self._map: GaussianArrays | None = None
-        self._map_taken_at = -np.inf
+        self._map_throttle = MapThrottle(config.map_every_s)
         self._framed = False
         self._status = server.gui.add_markdown("waiting for the first frame")
         blank = np.zeros((round(config.image_width_px * camera.height / camera.width),
@@ -76,14 +76,8 @@ class LiveViewer(RunObserver):
         self._wake.set()
 
     def map_updated(self, event: MapUpdated) -> None:
-        now = time.perf_counter()
-        if not event.final and now - self._map_taken_at < self.config.map_every_s:
-            return
-        self._map_taken_at = now
-        try:
-            arrays = event.snapshot()
-        except Exception:  # the viewer must never stop the mapping thread
-            logger.exception("live viewer: copying the map failed")
+        arrays = self._map_throttle.take(event)
+        if arrays is None:
             return
         with self._lock:
             self._map = arrays

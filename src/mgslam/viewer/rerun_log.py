@@ -26,7 +26,6 @@ import logging
 import os
 import queue
 import threading
-import time
 from collections import Counter
 from pathlib import Path
 
@@ -35,15 +34,13 @@ import numpy as np
 from mgslam.config.rerun_log import RerunConfig
 from mgslam.errors import MgslamError
 from mgslam.io.ply_gaussians import GaussianArrays, sh_dc_to_rgb
-from mgslam.pipeline.events import FrameTracked, MapUpdated, RunObserver
+from mgslam.pipeline.events import FrameTracked, MapThrottle, MapUpdated, RunObserver
 from mgslam.types import Camera
+from mgslam.utils.optional import import_optional, missing_package
 
 logger = logging.getLogger(__name__)
 
-MISSING_RERUN = (
-    "--rerun needs the optional package rerun-sdk (Python >= 3.11); install it with: "
-    "pip install 'mgslam[rerun]'"
-)
+MISSING_RERUN = missing_package("--rerun", "rerun-sdk (Python >= 3.11)", "rerun")
 POINTS_RGB = (40, 220, 60)
 LINES_RGB = (230, 40, 200)
 _STOP = object()
@@ -55,11 +52,7 @@ class RerunError(MgslamError):
 
 def import_rerun():
     """The ``rerun`` module, or a :class:`RerunError` saying how to install it."""
-    try:
-        import rerun
-    except ImportError as exc:
-        raise RerunError(MISSING_RERUN) from exc
-    return rerun
+    return import_optional("rerun", RerunError, MISSING_RERUN)
 
 
 def partial_path(path: Path) -> Path:
@@ -100,7 +93,7 @@ class RerunLogger(RunObserver):
         self._state = ""
         self._last_frame = 0
         self._last_time_s = 0.0
-        self._map_taken_at = -np.inf
+        self._map_throttle = MapThrottle(config.map_every_s)
         self._closed = False
         self._thread = threading.Thread(target=self._loop, name="mgslam-rerun", daemon=True)
         self._thread.start()
@@ -110,16 +103,9 @@ class RerunLogger(RunObserver):
         self._queue.put(event)
 
     def map_updated(self, event: MapUpdated) -> None:
-        now = time.perf_counter()
-        if not event.final and now - self._map_taken_at < self.config.map_every_s:
-            return
-        self._map_taken_at = now
-        try:
-            arrays = event.snapshot()
-        except Exception:  # the recording must never stop the mapping thread
-            logger.exception("rerun: copying the map failed")
-            return
-        self._queue.put(arrays)
+        arrays = self._map_throttle.take(event)
+        if arrays is not None:
+            self._queue.put(arrays)
 
     def run_finished(self) -> None:
         """Logs what is still queued, then finishes the file (FILE.rrd appears)."""

@@ -6,10 +6,11 @@ import logging
 
 from mgslam.config.viewer import ViewerConfig
 from mgslam.errors import MgslamError
+from mgslam.utils.optional import import_optional, missing_package
 
 logger = logging.getLogger(__name__)
 
-MISSING_VISER = "the viewer needs the optional package viser; install it with: pip install 'mgslam[viewer]'"
+MISSING_VISER = missing_package("the viewer", "viser", "viewer")
 
 
 class ViewerError(MgslamError):
@@ -18,11 +19,7 @@ class ViewerError(MgslamError):
 
 def import_viser():
     """The ``viser`` module, or a :class:`ViewerError` saying how to install it."""
-    try:
-        import viser
-    except ImportError as exc:
-        raise ViewerError(MISSING_VISER) from exc
-    return viser
+    return import_optional("viser", ViewerError, MISSING_VISER)
 
 
 def start_server(config: ViewerConfig, title: str):
