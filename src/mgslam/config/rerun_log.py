@@ -20,7 +20,8 @@ class RerunConfig:
     )
     depth: bool = doc_field(True, "log the depth images (uint16 millimetres)")
     map_every_s: float = doc_field(
-        3.0, "seconds between two copies of the Gaussian map logged (the final map is always logged)", gt=0
+        30.0, "seconds between two copies of the Gaussian map logged (the final map is always logged; "
+        "a copy of N Gaussians takes 44 N bytes of the file)", gt=0
     )
 
     def __post_init__(self) -> None:
