@@ -5,7 +5,8 @@ Runs :class:`~mgslam.pipeline.system.SlamSystem` on the synthetic room (cached u
 :class:`~mgslam.viewer.rerun_log.RerunLogger` (default :class:`RerunConfig`: every frame's
 colour as JPEG and depth, features, poses, a map copy every 3 s) writing into a temporary .rrd.
 Each run reports the tracker's FPS and the loop's FPS as benchmarks/viewer.py does; the cost is
-``1 - median(with) / median(without)``. Also reported: the file's size per frame.
+``1 - median(with) / median(without)``. Also reported: the file's size per frame and the CPU time
+the logging thread spends per frame (on 2 cores it competes with tracking and mapping).
 
     .venv/bin/python benchmarks/rerun_cost.py [--frames 60] [--size 640x480] [--repeats 3]
 """
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import statistics
 import tempfile
 from pathlib import Path
 
@@ -41,7 +43,9 @@ def one_run(sequence, config, with_rerun: bool) -> dict:
         finally:
             recorder.close()
         size_mb = path.stat().st_size / 1e6
-    return {**run, "logged": dict(recorder.logged), "file_mb": round(size_mb, 2)}
+    cpu_ms = 1000 * recorder.cpu_s / max(recorder.logged["frames"], 1)
+    return {**run, "logged": dict(recorder.logged), "file_mb": round(size_mb, 2),
+            "logger_cpu_ms_per_frame": round(cpu_ms, 2)}
 
 
 def main() -> None:
@@ -57,7 +61,9 @@ def main() -> None:
     runs, summary = alternate(args.repeats, lambda on: one_run(sequence, config, on), "rerun")
     with_rerun = [r for r in runs if r["rerun"]]
     summary["file_mb_per_frame"] = with_rerun[0]["file_mb"] / args.frames
-    print(f"recording: {summary['file_mb_per_frame']:.3f} MB per frame")
+    summary["logger_cpu_ms_per_frame"] = statistics.median(r["logger_cpu_ms_per_frame"] for r in with_rerun)
+    print(f"recording: {summary['file_mb_per_frame']:.3f} MB per frame, logging thread "
+          f"{summary['logger_cpu_ms_per_frame']:.1f} ms CPU per frame (map copies included)")
     command = f"benchmarks/rerun_cost.py --frames {args.frames} --size {args.size} --repeats {args.repeats}"
     write_results(RESULTS, command, load_before, {"runs": runs, "summary": summary})
 

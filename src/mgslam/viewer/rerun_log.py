@@ -26,6 +26,7 @@ import logging
 import os
 import queue
 import threading
+import time
 from collections import Counter
 from pathlib import Path
 
@@ -71,6 +72,7 @@ class RerunLogger(RunObserver):
 
     Attributes:
         logged: counts of what was logged: ``frames``, ``images``, ``keyframes``, ``maps``.
+        cpu_s: CPU time the logging thread spent converting and logging (seconds).
     """
 
     def __init__(self, path: Path, camera: Camera, config: RerunConfig, name: str = "mgslam") -> None:
@@ -79,6 +81,7 @@ class RerunLogger(RunObserver):
         self.camera = camera
         self.config = config
         self.logged: Counter[str] = Counter()
+        self.cpu_s = 0.0
         self._partial = partial_path(self.path)
         self._rec = self.rr.RecordingStream("mgslam")
         self._rec.set_log_time_enabled(False)  # the frame and sensor_time timelines say when
@@ -125,6 +128,7 @@ class RerunLogger(RunObserver):
     # ------------------------------------------------------------------------- logging thread
     def _loop(self) -> None:
         while (item := self._queue.get()) is not _STOP:
+            start = time.thread_time()
             try:
                 if isinstance(item, FrameTracked):
                     self._log_frame(item)
@@ -132,6 +136,7 @@ class RerunLogger(RunObserver):
                     self._log_map(item)
             except Exception:  # a failure to log must never stop the run
                 logger.exception("rerun: logging failed")
+            self.cpu_s += time.thread_time() - start
 
     def _set_time(self, frame_index: int, time_s: float) -> None:
         self._rec.set_time("frame", sequence=frame_index)

@@ -68,6 +68,7 @@ def test_every_frame_pose_features_and_the_maps_are_recorded(tmp_path):
     np.testing.assert_allclose([(rgba[0] >> s) & 255 for s in (24, 16, 8)], expected, atol=1)
     assert (rgba[0] & 255) == round(255 / (1 + np.exp(-6.0)))
     assert logger.logged == {"frames": N_FRAMES, "images": 3, "keyframes": 4, "maps": 2}
+    assert logger.cpu_s > 0
     assert not (tmp_path / ".run.rrd.partial").exists()
 
 
