@@ -120,12 +120,15 @@ def resolve_config(args: argparse.Namespace) -> SlamConfig:
 
 def run(args: argparse.Namespace) -> int:
     from mgslam.datasets import open_sequence
+    from mgslam.datasets.realsense import is_realsense_uri
     from mgslam.io.output_folder import check_output_folder
     from mgslam.io.run_dir import RunDirectory
     from mgslam.io.run_lock import RunLock
 
     if args.resume and args.overwrite:
         raise ConfigError("--resume and --overwrite contradict each other; choose one")
+    if args.resume and is_realsense_uri(args.data):
+        raise ConfigError(f"{args.data}: a live camera run cannot be resumed (its frames are gone)")
     config = resolve_config(args)
     live = _live_viewer_config(args)
     recording = _rerun_path(args)

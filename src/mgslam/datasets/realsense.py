@@ -6,11 +6,12 @@ The camera streams colour (rgb8) and depth (z16) at :data:`STREAM_WIDTH` × :dat
 :data:`STREAM_FPS` Hz; depth is aligned to colour by ``rs.align`` (so the colour intrinsics hold
 for both), converted to float32 metres with the device's depth scale. :class:`RealSenseSequence`
 is a :class:`~mgslam.datasets.base.Sequence` of ``N`` frames: frame ``i`` is captured when it is
-first read (the frames before it that were not read yet are captured and kept on the way, so none
-is lost), kept in memory (about 1.5 MB a frame at 640×480: colour and the raw uint16 depth) so
+first read (the frames before it that were not read yet are captured on the way), kept in
+memory (about 1.5 MB a frame at 640×480: colour and the raw uint16 depth) so
 that evaluation and the report can read it again, and the camera is stopped after the last one.
 Timestamps are the device's (seconds); frames not captured yet get predicted ones, one frame
-period apart.
+period apart. While tracking is busy the camera goes on: librealsense keeps only the newest
+frames, so a slow run skips camera frames, which shows as gaps in the timestamps.
 """
 
 from __future__ import annotations

@@ -218,4 +218,6 @@ def test_mgslam_run_realsense_says_what_is_missing(monkeypatch, tmp_path, capsys
     monkeypatch.setitem(sys.modules, "pyrealsense2", None)
     assert main(["run", "realsense://0123", "--max-frames", "30", *out]) == 2
     assert MISSING_PYREALSENSE in capsys.readouterr().err
+    assert main(["run", "realsense://", "--max-frames", "30", "--resume", *out]) == 2
+    assert "a live camera run cannot be resumed" in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
