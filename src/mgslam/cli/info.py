@@ -29,8 +29,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from mgslam.datasets import open_sequence
+    from mgslam.datasets.realsense import is_realsense_uri
     from mgslam.datasets.summary import summarize
+    from mgslam.errors import ConfigError
 
+    if is_realsense_uri(args.path):
+        raise ConfigError(f"{args.path}: mgslam info describes recorded sequences, not a live camera; "
+                          "mgslam run realsense:// logs the camera's intrinsics and depth scale")
     sequence = open_sequence(
         args.path, depth_scale=args.depth_scale, strict=args.strict, bag=bag_options(args)
     )

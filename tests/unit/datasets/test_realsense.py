@@ -220,4 +220,6 @@ def test_mgslam_run_realsense_says_what_is_missing(monkeypatch, tmp_path, capsys
     assert MISSING_PYREALSENSE in capsys.readouterr().err
     assert main(["run", "realsense://", "--max-frames", "30", "--resume", *out]) == 2
     assert "a live camera run cannot be resumed" in capsys.readouterr().err
+    assert main(["info", "realsense://"]) == 2
+    assert "not a live camera" in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
