@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
 
     if is_realsense_uri(args.path):
         raise ConfigError(f"{args.path}: mgslam info describes recorded sequences, not a live camera; "
-                          "mgslam run realsense:// logs the camera's intrinsics and depth scale")
+                          "run it with: mgslam run realsense://[SERIAL] --max-frames N")
     sequence = open_sequence(
         args.path, depth_scale=args.depth_scale, strict=args.strict, bag=bag_options(args)
     )
