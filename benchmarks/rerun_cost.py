@@ -63,7 +63,7 @@ def main() -> None:
     summary["file_mb_per_frame"] = with_rerun[0]["file_mb"] / args.frames
     summary["logger_cpu_ms_per_frame"] = statistics.median(r["logger_cpu_ms_per_frame"] for r in with_rerun)
     print(f"recording: {summary['file_mb_per_frame']:.3f} MB per frame, logging thread "
-          f"{summary['logger_cpu_ms_per_frame']:.1f} ms CPU per frame (map copies included)")
+          f"{summary['logger_cpu_ms_per_frame']:.1f} ms CPU per frame (map conversions included)")
     command = f"benchmarks/rerun_cost.py --frames {args.frames} --size {args.size} --repeats {args.repeats}"
     write_results(RESULTS, command, load_before, {"runs": runs, "summary": summary})
 
